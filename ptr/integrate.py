@@ -1,0 +1,49 @@
+"""Fixed-step RK4 over one interval in normalized time (paper eq. 22-23).
+
+With ``tau in [0, 1]`` and ``t = t_k + s_k * tau``, the dynamics of interval
+``k`` read ``dx/dtau = s_k * f(x, u(tau), p, c)`` where the first-order-hold
+input is ``u(tau) = (1 - tau) * u_k + tau * u_{k+1}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+Dynamics = Callable[..., jax.Array]
+
+
+def foh_flow(
+    f: Dynamics,
+    x_k: jax.Array,
+    u_k: jax.Array,
+    u_next: jax.Array,
+    s_k: jax.Array,
+    p: jax.Array,
+    c: Mapping[str, Any],
+    substeps: int,
+) -> jax.Array:
+    """State at the end of one interval: ``x(tau = 1)`` from ``x(0) = x_k``.
+
+    Integrates ``dx/dtau = s_k f(x, (1 - tau) u_k + tau u_{k+1}, p, c)`` with
+    ``substeps`` RK4 steps inside a ``lax.fori_loop`` (traced once, whatever the
+    number of substeps).
+    """
+    h = 1.0 / substeps
+
+    def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
+        u = u_k + tau * (u_next - u_k)
+        return s_k * f(x, u, p, c)
+
+    def step(i: int, x: jax.Array) -> jax.Array:
+        tau = i * h
+        k1 = rhs(tau, x)
+        k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
+        k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
+        k4 = rhs(tau + h, x + h * k3)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    return jax.lax.fori_loop(0, substeps, step, jnp.asarray(x_k))

@@ -1,0 +1,145 @@
+"""The affine model of one PTR iteration, in scaled variables.
+
+One jitted function of the reference trajectory and the runtime constants
+returns every number the convex subproblem needs: the discretized dynamics
+(eq. 23) and the first-order expansions of the non-convex constraints and costs,
+all already mapped to the scaled variables ``z_hat = (z - center) / scale``, so
+the subproblem only receives parameter values (no products of parameters,
+which DPP forbids).
+
+Row layouts (matching :mod:`ptr.subproblem`):
+    dynamics: row ``k * nx + i`` is state ``i`` of interval ``k``; its
+        coefficients multiply the packed scaled ``(x_k, u_k, u_{k+1}, s_k, p)``.
+    constraint ``g`` with ``m`` outputs at nodes ``K``: row ``j * m + r`` is
+        output ``r`` at node ``K[j]``; its coefficients multiply the scaled
+        ``(x_k, u_k, p)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ptr.discretize import discretize
+from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
+from ptr.scaling import AffineScaling
+
+
+class LinearizedFunction(NamedTuple):
+    """First-order expansion of a function of ``(x_k, u_k, p)`` over nodes.
+
+    ``value`` at the reference, ``coeff`` against the scaled node variables and
+    ``offset`` such that ``value + coeff @ (zh - zh_ref) = coeff @ zh + offset``.
+    Shapes: ``value[R]``, ``coeff[R, nx + nu + np]``, ``offset[R]``.
+    """
+
+    value: jax.Array
+    coeff: jax.Array
+    offset: jax.Array
+
+
+class Model(NamedTuple):
+    """Everything one subproblem needs, about one reference.
+
+    Attributes:
+        dyn_coeff: ``[N*nx, nz]`` scaled dynamics coefficients.
+        dyn_offset: ``[N*nx]`` scaled affine remainder.
+        defect: ``[N, nx]`` multiple-shooting defect in scaled units.
+        x_next: ``[N, nx]`` propagated end states in physical units.
+        constraints: one :class:`LinearizedFunction` per non-convex constraint,
+            already divided by the constraint's ``scale``.
+        costs: one :class:`LinearizedFunction` per non-convex cost (rows are
+            nodes; the cost is the sum over rows).
+    """
+
+    dyn_coeff: jax.Array
+    dyn_offset: jax.Array
+    defect: jax.Array
+    x_next: jax.Array
+    constraints: tuple[LinearizedFunction, ...]
+    costs: tuple[LinearizedFunction, ...]
+
+
+def _node_function(
+    item: NonconvexConstraint | NonconvexCost,
+) -> Callable[[jax.Array, jax.Array, jax.Array, Mapping[str, Any]], jax.Array]:
+    def fn(x: jax.Array, u: jax.Array, p: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+        return jnp.atleast_1d(jnp.asarray(item.fn(x, u, p, c), dtype=jnp.float64))
+
+    return fn
+
+
+def _linearize_nodes(
+    fn: Callable[..., jax.Array],
+    Zn: jax.Array,
+    Zn_hat: jax.Array,
+    Dn: jax.Array,
+    nx: int,
+    nu: int,
+    c: Mapping[str, Any],
+    scale: float,
+) -> LinearizedFunction:
+    """Expand ``fn`` about every row of ``Zn[n, nx+nu+np]`` (physical units)."""
+
+    def packed(z: jax.Array) -> jax.Array:
+        return fn(z[:nx], z[nx : nx + nu], z[nx + nu :], c) / scale
+
+    value = jax.vmap(packed)(Zn)  # [n, m]
+    jac = jax.vmap(jax.jacfwd(packed))(Zn)  # [n, m, nzn]
+    coeff = jac * Dn[None, None, :]
+    offset = value - jnp.einsum("kmj,kj->km", coeff, Zn_hat)
+    n, m = value.shape
+    return LinearizedFunction(value.reshape(n * m), coeff.reshape(n * m, -1), offset.reshape(n * m))
+
+
+def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Callable[..., Model]:
+    """A jitted ``(X, U, s, p, c) -> Model`` for ``problem`` (physical units in)."""
+    nx, nu, N = problem.nx, problem.nu, problem.N
+    sx = jnp.asarray(scaling.x_scale)
+    cx = jnp.asarray(scaling.x_center)
+    Dz = jnp.concatenate(
+        [sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.u_scale), jnp.array([scaling.s_scale]),
+         jnp.asarray(scaling.p_scale)]
+    )
+    cz = jnp.concatenate(
+        [cx, jnp.asarray(scaling.u_center), jnp.asarray(scaling.u_center), jnp.array([scaling.s_center]),
+         jnp.asarray(scaling.p_center)]
+    )
+    Dn = jnp.concatenate([sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.p_scale)])
+    cn = jnp.concatenate([cx, jnp.asarray(scaling.u_center), jnp.asarray(scaling.p_center)])
+    con_nodes = [np.asarray(problem.node_indices(con)) for con in problem.nonconvex_constraints]
+    cost_nodes = [np.asarray(problem.node_indices(cost)) for cost in problem.nonconvex_costs]
+    con_fns = [_node_function(con) for con in problem.nonconvex_constraints]
+    cost_fns = [_node_function(cost) for cost in problem.nonconvex_costs]
+    con_scales = [float(con.scale) for con in problem.nonconvex_constraints]
+
+    def run(X: jax.Array, U: jax.Array, s: jax.Array, p: jax.Array, c: Mapping[str, Any]) -> Model:
+        disc = discretize(problem.dynamics, X, U, s, p, c, substeps)
+        Z = jnp.concatenate([X[:-1], U[:-1], U[1:], s[:, None], jnp.broadcast_to(p, (N, p.shape[0]))], axis=1)
+        Z_hat = (Z - cz) / Dz
+        coeff = disc.J * Dz[None, None, :] / sx[None, :, None]  # [N, nx, nz]
+        offset = (disc.x_next - jnp.einsum("kij,kj->ki", disc.J * Dz[None, None, :], Z_hat) - cx) / sx
+        Zn = jnp.concatenate([X, U, jnp.broadcast_to(p, (N + 1, p.shape[0]))], axis=1)
+        Zn_hat = (Zn - cn) / Dn
+        constraints = tuple(
+            _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, sc)
+            for fn, idx, sc in zip(con_fns, con_nodes, con_scales, strict=True)
+        )
+        costs = tuple(
+            _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, 1.0)
+            for fn, idx in zip(cost_fns, cost_nodes, strict=True)
+        )
+        return Model(
+            dyn_coeff=coeff.reshape(N * nx, -1),
+            dyn_offset=offset.reshape(N * nx),
+            defect=disc.defect / sx,
+            x_next=disc.x_next,
+            constraints=constraints,
+            costs=costs,
+        )
+
+    return jax.jit(run)

@@ -1,0 +1,47 @@
+"""The per-iteration table that PTR prints (silenced with ``verbose=False``)."""
+
+from __future__ import annotations
+
+import sys
+from typing import TextIO
+
+from ptr.result import IterationRecord
+
+_COLUMNS = (
+    # header, width, formatter
+    ("iter", 4, lambda r: f"{r.iteration:4d}"),
+    ("cost", 13, lambda r: f"{r.cost:13.6e}"),
+    ("defect", 9, lambda r: f"{r.defect:9.2e}"),
+    ("vc", 9, lambda r: f"{r.vc:9.2e}"),
+    ("vb", 9, lambda r: f"{r.vb:9.2e}"),
+    ("viol", 9, lambda r: f"{r.violation:9.2e}"),
+    ("tr", 9, lambda r: f"{r.tr:9.2e}"),
+    ("step", 9, lambda r: f"{r.step:9.2e}"),
+    ("subproblem", 18, lambda r: f"{r.subproblem.value:>18s}"),
+    ("ms", 8, lambda r: f"{1e3 * r.t_total:8.1f}"),
+)
+
+
+class IterationLog:
+    """Writes a header, then one line per :class:`IterationRecord`."""
+
+    def __init__(self, title: str, enabled: bool = True, stream: TextIO | None = None) -> None:
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stdout
+        self.title = title
+
+    def header(self) -> None:
+        if not self.enabled:
+            return
+        names = " ".join(f"{name:>{width}s}" for name, width, _ in _COLUMNS)
+        print(f"PTR: {self.title}", file=self.stream)
+        print(names, file=self.stream)
+        print("-" * len(names), file=self.stream)
+
+    def row(self, record: IterationRecord) -> None:
+        if self.enabled:
+            print(" ".join(fmt(record) for _, _, fmt in _COLUMNS), file=self.stream, flush=True)
+
+    def footer(self, text: str) -> None:
+        if self.enabled:
+            print(text, file=self.stream, flush=True)

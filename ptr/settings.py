@@ -1,0 +1,100 @@
+"""PTR settings: one frozen, keyword-only dataclass, validated on construction.
+
+Every default lives here. An invalid value raises ``ValueError`` naming the
+field and the value it got.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ConvexSolver(enum.Enum):
+    """Backend for the convex subproblems (CVXPY solver names)."""
+
+    CLARABEL = "CLARABEL"
+    OSQP = "OSQP"
+    SCS = "SCS"
+    ECOS = "ECOS"
+
+    def available(self) -> bool:
+        """Whether CVXPY can use this backend on this machine."""
+        import cvxpy as cp
+
+        return self.value in cp.installed_solvers()
+
+
+@dataclass(frozen=True, kw_only=True)
+class Settings:
+    """Settings of the PTR loop.
+
+    Attributes:
+        max_iterations: PTR iterations at most.
+        w_tr: weight of the soft trust region ``w_tr * ||z_hat - z_hat_ref||^2``
+            on the scaled step (larger: shorter, safer steps; smaller: faster
+            progress but possible oscillation).
+        w_vc: weight of the exact l1 penalty on virtual control (must exceed
+            the dynamics' multipliers for the penalty to be exact).
+        w_vb: weight of the exact l1 penalty on virtual buffers of linearized
+            non-convex constraints.
+        tol_step: converged when the scaled step's infinity norm is below it,
+        tol_cost: ... or when the cost changed by less than ``tol_cost`` times
+            ``max(1, |cost|)`` over the last iteration (a flat optimum, e.g. the
+            free distribution of time among the intervals of a bang arc, lets
+            the step creep long after the cost has settled);
+        tol_vc: and in either case the l1 norm of the (scaled) virtual control below it.
+        tol_vb: ... and the l1 norm of the virtual buffers below it.
+        tol_defect: ... and the scaled multiple-shooting dynamics defect of the
+            new solution below it.
+        tol_feasibility: ... and the largest violation of a non-convex
+            constraint at the new solution (in its scaled units) below it.
+        rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
+        solver: convex backend.
+        solver_options: passed to the backend through CVXPY.
+        verbose: print the iteration table.
+    """
+
+    max_iterations: int = 50
+    w_tr: float = 1e-2
+    w_vc: float = 1e4
+    w_vb: float = 1e4
+    tol_step: float = 1e-4
+    tol_cost: float = 1e-7
+    tol_vc: float = 1e-7
+    tol_vb: float = 1e-7
+    tol_defect: float = 1e-6
+    tol_feasibility: float = 1e-6
+    rk4_substeps: int = 10
+    solver: ConvexSolver = ConvexSolver.CLARABEL
+    solver_options: Mapping[str, Any] = field(default_factory=dict)
+    verbose: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("max_iterations", "rk4_substeps"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"Settings.{name} must be an int >= 1, got {value!r}")
+        for name in ("w_tr", "w_vc", "w_vb"):
+            value = getattr(self, name)
+            if not _is_real(value) or not value > 0:
+                raise ValueError(f"Settings.{name} must be a float > 0, got {value!r}")
+        for name in ("tol_step", "tol_cost", "tol_vc", "tol_vb", "tol_defect", "tol_feasibility"):
+            value = getattr(self, name)
+            if not _is_real(value) or not value >= 0:
+                raise ValueError(f"Settings.{name} must be a float >= 0, got {value!r}")
+        if not isinstance(self.solver, ConvexSolver):
+            raise ValueError(
+                f"Settings.solver must be a ConvexSolver ({', '.join(s.name for s in ConvexSolver)}), "
+                f"got {self.solver!r}"
+            )
+        if not self.solver.available():
+            raise ValueError(f"Settings.solver {self.solver.name} is not installed for CVXPY on this machine")
+        if not isinstance(self.verbose, bool):
+            raise ValueError(f"Settings.verbose must be a bool, got {self.verbose!r}")
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)

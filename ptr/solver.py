@@ -1,0 +1,243 @@
+"""The PTR loop: compile once (JIT + CVXPY), then solve many times.
+
+    solver = Solver(problem, Settings())   # traces, compiles, canonicalizes
+    result = solver.solve()                # warm: only parameter values change
+    result = solver.solve(constants={"x0": ...}, guess=...)
+
+Each iteration: solve the convex subproblem about the reference, linearize about
+its solution (which the next iteration needs anyway), and stop when the scaled
+step, the virtual control and buffers, the true dynamics defect and the
+non-convex constraint violation are all below their tolerances.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import TextIO
+
+import jax.numpy as jnp
+import numpy as np
+
+from ptr.linearize import Model, make_model
+from ptr.log import IterationLog
+from ptr.problem import Array, Guess, Problem, TimeMode
+from ptr.result import IterationRecord, Result
+from ptr.scaling import AffineScaling, make_scaling
+from ptr.settings import Settings
+from ptr.status import Status, loop_status
+from ptr.subproblem import Subproblem
+
+
+def check_guess(problem: Problem, guess: Guess) -> Guess:
+    """Validate a guess's shapes and values; return it as float arrays."""
+    if not isinstance(guess, Guess):
+        raise TypeError(f"Problem {problem.name!r}: the guess must be a ptr.Guess, got {type(guess).__name__}")
+    N = problem.N
+    expected = {
+        "X": (N + 1, problem.nx),
+        "U": (N + 1, problem.nu),
+        "s": (N,),
+        "p": (problem.n_params,),
+    }
+    arrays = {}
+    for name, shape in expected.items():
+        arr = np.asarray(getattr(guess, name), dtype=float)
+        if arr.shape != shape:
+            raise ValueError(f"Problem {problem.name!r}: guess.{name} must have shape {shape}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"Problem {problem.name!r}: guess.{name} has non-finite values")
+        arrays[name] = arr
+    if problem.time_mode is TimeMode.FIXED:
+        arrays["s"] = np.full(N, problem.final_time / N)
+    elif np.any(arrays["s"] <= 0):
+        raise ValueError(f"Problem {problem.name!r}: guess.s must be > 0, got min {arrays['s'].min()}")
+    return Guess(**arrays)
+
+
+class Solver:
+    """A compiled PTR solver for one problem instance.
+
+    Construction derives the scaling from the default guess, traces and
+    compiles the jitted model (discretization + linearizations) and builds and
+    canonicalizes the DPP subproblem. :meth:`solve` then reuses all of it.
+    """
+
+    def __init__(self, problem: Problem, settings: Settings | None = None) -> None:
+        self.problem = problem
+        self.settings = settings if settings is not None else Settings()
+        t0 = time.perf_counter()
+        constants = problem.constant_values()
+        guess = check_guess(problem, problem.guess(constants))
+        self.scaling: AffineScaling = make_scaling(problem, guess)
+        jitted = make_model(problem, self.scaling, self.settings.rk4_substeps)
+        self._model = jitted.lower(*self._model_args(guess, constants)).compile()
+        t1 = time.perf_counter()
+        self.subproblem = Subproblem(problem, self.scaling, self.settings)
+        self.subproblem.compile()
+        t2 = time.perf_counter()
+        self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1}
+
+    # -- scaling helpers ---------------------------------------------------
+    def _to_scaled(self, X: np.ndarray, U: np.ndarray, s: np.ndarray, p: np.ndarray) -> tuple:
+        sc = self.scaling
+        return (
+            (X - sc.x_center) / sc.x_scale,
+            (U - sc.u_center) / sc.u_scale,
+            (s - sc.s_center) / sc.s_scale,
+            (p - sc.p_center) / sc.p_scale if p.size else np.zeros(0),
+        )
+
+    def _from_scaled(self, Xh: np.ndarray, Uh: np.ndarray, sh: np.ndarray, ph: np.ndarray) -> tuple:
+        sc = self.scaling
+        return (
+            Xh * sc.x_scale + sc.x_center,
+            Uh * sc.u_scale + sc.u_center,
+            sh * sc.s_scale + sc.s_center,
+            ph * sc.p_scale + sc.p_center if ph.size else np.zeros(0),
+        )
+
+    @staticmethod
+    def _model_args(guess: Guess, constants: Mapping[str, np.ndarray]) -> tuple:
+        c = {k: jnp.asarray(v) for k, v in constants.items()}
+        return (jnp.asarray(guess.X), jnp.asarray(guess.U), jnp.asarray(guess.s), jnp.asarray(guess.p), c)
+
+    def model(self, guess: Guess, constants: Mapping[str, np.ndarray] | None = None) -> Model:
+        """The affine model about ``guess`` (compiled; no re-tracing)."""
+        values = self.problem.constant_values(constants)
+        return self._model(*self._model_args(guess, values))
+
+    # -- the loop ------------------------------------------------------------
+    def solve(
+        self,
+        constants: Mapping[str, Array] | None = None,
+        guess: Guess | None = None,
+        *,
+        verbose: bool | None = None,
+        stream: TextIO | None = None,
+    ) -> Result:
+        """Run PTR from ``guess`` (default: the problem's) with ``constants``.
+
+        Never raises for a solver failure: the Result's status says what
+        happened. Bad input (shapes, unknown constants) raises ``ValueError``
+        or ``KeyError`` naming it.
+        """
+        problem, settings, sub = self.problem, self.settings, self.subproblem
+        t_start = time.perf_counter()
+        values = problem.constant_values(constants)
+        ref = check_guess(problem, guess if guess is not None else problem.guess(values))
+        log = IterationLog(problem.name, settings.verbose if verbose is None else verbose, stream)
+        log.header()
+
+        t0 = time.perf_counter()
+        model = _materialize(self.model(ref, values))
+        t_disc_first = time.perf_counter() - t0
+        ref_h = self._to_scaled(*ref)
+        history: list[IterationRecord] = []
+        extra: dict[str, np.ndarray] = {}
+        status, message = Status.MAX_ITERATIONS, Status.MAX_ITERATIONS.message
+        cost = float("nan")
+
+        for it in range(1, settings.max_iterations + 1):
+            t_it = time.perf_counter()
+            sub.update(model, *ref_h, values, settings.w_tr)
+            t_solve0 = time.perf_counter()
+            sol = sub.solve()
+            t_solve = time.perf_counter() - t_solve0
+            if not sol.status.usable:
+                status = loop_status(sol.status)
+                message = f"iteration {it}: {status.message} ({sol.message})"
+                nan = float("nan")
+                history.append(
+                    IterationRecord(
+                        iteration=it, cost=nan, defect=nan, vc=nan, vb=nan, violation=nan, tr=nan, step=nan,
+                        subproblem=sol.status, t_discretize=0.0,
+                        t_solve=t_solve, t_solver=sol.solver_time,
+                        t_other=time.perf_counter() - t_it - t_solve,
+                    )
+                )
+                log.row(history[-1])
+                break
+            new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
+            new = Guess(*self._from_scaled(*new_h))
+            t_disc0 = time.perf_counter()
+            new_model = _materialize(self.model(new, values))
+            t_disc = time.perf_counter() - t_disc0
+            step = max(float(np.max(np.abs(a - b))) if a.size else 0.0 for a, b in zip(new_h, ref_h, strict=True))
+            defect = float(np.max(np.abs(new_model.defect)))
+            violation = _violation(problem, new_model)
+            t_other = max(time.perf_counter() - t_it - t_solve - t_disc, 0.0)
+            record = IterationRecord(
+                iteration=it, cost=sol.cost, defect=defect, vc=sol.vc_l1, vb=sol.vb_l1, violation=violation,
+                tr=sol.tr_term, step=step, subproblem=sol.status,
+                t_discretize=t_disc, t_solve=t_solve, t_solver=sol.solver_time, t_other=t_other,
+            )
+            history.append(record)
+            log.row(record)
+            ref, ref_h, model, extra = new, new_h, new_model, sol.extra
+            settled = abs(sol.cost - cost) <= settings.tol_cost * max(1.0, abs(cost)) if it > 1 else False
+            cost = sol.cost
+            if (
+                (step <= settings.tol_step or settled)
+                and sol.vc_l1 <= settings.tol_vc
+                and sol.vb_l1 <= settings.tol_vb
+                and defect <= settings.tol_defect
+                and violation <= settings.tol_feasibility
+            ):
+                status, message = Status.CONVERGED, Status.CONVERGED.message
+                break
+
+        t_total = time.perf_counter() - t_start
+        timings = {
+            "discretize": t_disc_first + sum(r.t_discretize for r in history),
+            "solve": sum(r.t_solve for r in history),
+            "solver": float(np.nansum([r.t_solver for r in history])),
+            "total": t_total,
+        }
+        timings["overhead"] = t_total - timings["discretize"] - timings["solve"]
+        result = Result(
+            status=status,
+            message=message,
+            X=ref.X,
+            U=ref.U,
+            s=ref.s,
+            p=ref.p,
+            extra=extra,
+            t=problem.time_offset + np.concatenate([[0.0], np.cumsum(ref.s)]),
+            cost=cost,
+            iterations=len(history),
+            history=tuple(history),
+            timings=timings,
+            defect=float(np.max(np.abs(model.defect))),
+            violation=_violation(problem, model),
+            problem_name=problem.name,
+            constants=values,
+        )
+        log.footer(
+            f"{status.label} after {result.iterations} iterations in {1e3 * t_total:.1f} ms: {message}"
+        )
+        return result
+
+
+def _materialize(model: Model) -> Model:
+    """Block on the device and bring the model's arrays to numpy."""
+    import jax
+
+    return jax.tree_util.tree_map(np.asarray, model)
+
+
+def _violation(problem: Problem, model: Model) -> float:
+    """Largest scaled violation of the non-convex constraints at the model's reference."""
+    from ptr.problem import ConstraintKind
+
+    worst = 0.0
+    for con, lin in zip(problem.nonconvex_constraints, model.constraints, strict=True):
+        val = np.asarray(lin.value)
+        v = np.max(val) if con.kind is ConstraintKind.INEQUALITY else np.max(np.abs(val))
+        worst = max(worst, float(v))
+    return worst
+
+
+def solve(problem: Problem, settings: Settings | None = None, **kwargs: object) -> Result:
+    """Compile a :class:`Solver` for ``problem`` and solve it once."""
+    return Solver(problem, settings).solve(**kwargs)

@@ -1,0 +1,294 @@
+"""The convex subproblem of PTR, built once as a parametrized (DPP) CVXPY problem.
+
+In scaled variables ``z_hat`` (see :mod:`ptr.scaling`) and about a reference
+``z_hat_ref`` it reads
+
+    minimize    J_convex(z) + sum_i L_i(z_hat)                (linearized costs)
+                + w_vc * ||nu||_1                             (virtual control)
+                + w_vb * (sum(zeta_ineq) + ||zeta_eq||_1)     (virtual buffers)
+                + w_tr * ||z_hat - z_hat_ref||_2^2            (soft trust region)
+    subject to  x_hat_{k+1} = M_k z_hat_k + w_hat_k + nu_k    (eq. 23, scaled)
+                G z_hat + g_offset <= zeta_ineq,  zeta_ineq >= 0
+                H z_hat + h_offset  = zeta_eq
+                bounds, boundary values, time mesh, plugin's convex constraints.
+
+Every product of a parameter with a variable is a single elementwise
+``multiply`` of a parameter matrix with a row-gathered variable matrix, so the
+whole problem is vectorized (no per-node Python loop) and compiles fast.
+Only parameter values change between iterations and between solves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ptr.linearize import Model
+from ptr.problem import ConstraintKind, Problem, TimeMode, Variables
+from ptr.scaling import AffineScaling
+from ptr.settings import Settings
+from ptr.status import SubproblemStatus, map_cvxpy_status
+
+
+@dataclass(frozen=True)
+class SubproblemSolution:
+    """One subproblem's outcome, in scaled variables (``None`` when unusable)."""
+
+    status: SubproblemStatus
+    Xh: np.ndarray | None
+    Uh: np.ndarray | None
+    sh: np.ndarray | None
+    ph: np.ndarray | None
+    extra: dict[str, np.ndarray]
+    cost: float
+    convex_cost: float
+    vc_l1: float
+    vb_l1: float
+    tr_term: float
+    solver_time: float
+    message: str = ""
+
+
+def _scaled_bounds(
+    Xh: cp.Expression, bounds: tuple | None, shape: tuple[int, int], scale: np.ndarray, center: np.ndarray
+) -> list:
+    if bounds is None:
+        return []
+    lo = (np.broadcast_to(np.asarray(bounds[0], dtype=float), shape) - center) / scale
+    hi = (np.broadcast_to(np.asarray(bounds[1], dtype=float), shape) - center) / scale
+    out = []
+    lo_mask, hi_mask = np.isfinite(lo), np.isfinite(hi)
+    if lo_mask.any():
+        out.append(Xh[lo_mask] >= lo[lo_mask])
+    if hi_mask.any():
+        out.append(Xh[hi_mask] <= hi[hi_mask])
+    return out
+
+
+class Subproblem:
+    """The parametrized convex subproblem of one :class:`ptr.problem.Problem`."""
+
+    def __init__(self, problem: Problem, scaling: AffineScaling, settings: Settings) -> None:
+        self.problem = problem
+        self.scaling = scaling
+        self.settings = settings
+        nx, nu, N, n_p = problem.nx, problem.nu, problem.N, problem.n_params
+        nz = nx + 2 * nu + 1 + n_p
+        nzn = nx + nu + n_p
+        sc = scaling
+
+        # Scaled decision variables.
+        self.Xh = cp.Variable((N + 1, nx), name="x_hat")
+        self.Uh = cp.Variable((N + 1, nu), name="u_hat")
+        self.sh = cp.Variable(N, name="s_hat")
+        self.ph = cp.Variable(n_p, name="p_hat") if n_p else None
+        self.nu_vc = cp.Variable(N * nx, name="virtual_control")
+        self.extra = {name: cp.Variable(shape, name=name) for name, shape in problem.extra_variables.items()}
+
+        # Reference (scaled), premultiplied by sqrt(w_tr) so that the trust-region
+        # weight can change without a product of two parameters (DPP).
+        self.sqrt_w_tr = cp.Parameter(nonneg=True, name="sqrt_w_tr", value=np.sqrt(settings.w_tr))
+        self.Xw_ref = cp.Parameter((N + 1, nx), name="x_hat_ref_w")
+        self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
+        self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
+        self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
+
+        # Runtime constants as parameters, for the plugin's convex part.
+        self.constants = {
+            name: cp.Parameter(np.shape(val), name=f"c_{name}") for name, val in problem.constants.items()
+        }
+
+        # Physical-unit expressions handed to the plugin.
+        X = cp.multiply(self.Xh, np.tile(sc.x_scale, (N + 1, 1))) + np.tile(sc.x_center, (N + 1, 1))
+        U = cp.multiply(self.Uh, np.tile(sc.u_scale, (N + 1, 1))) + np.tile(sc.u_center, (N + 1, 1))
+        s = sc.s_scale * self.sh + sc.s_center
+        p = cp.multiply(self.ph, sc.p_scale) + sc.p_center if n_p else np.zeros(0)
+        self.variables = Variables(X=X, U=U, s=s, p=p, tf=cp.sum(s), c=self.constants, extra=self.extra)
+
+        # Packed scaled interval variables Z[N, nz] and node variables Zn[N+1, nzn].
+        p_rows_n = (np.ones((N, 1)) @ cp.reshape(self.ph, (1, n_p), order="C")) if n_p else None
+        p_rows_n1 = (np.ones((N + 1, 1)) @ cp.reshape(self.ph, (1, n_p), order="C")) if n_p else None
+        Z_parts = [self.Xh[:-1], self.Uh[:-1], self.Uh[1:], cp.reshape(self.sh, (N, 1), order="C")]
+        Zn_parts = [self.Xh, self.Uh]
+        if n_p:
+            Z_parts.append(p_rows_n)
+            Zn_parts.append(p_rows_n1)
+        Z = cp.hstack(Z_parts)
+        Zn = cp.hstack(Zn_parts)
+
+        constraints: list = []
+        # Dynamics (eq. 23) with virtual control.
+        self.dyn_coeff = cp.Parameter((N * nx, nz), name="dyn_coeff")
+        self.dyn_offset = cp.Parameter(N * nx, name="dyn_offset")
+        rows = np.repeat(np.arange(N), nx)
+        constraints.append(
+            cp.sum(cp.multiply(self.dyn_coeff, Z[rows]), axis=1) + self.dyn_offset + self.nu_vc
+            == cp.reshape(self.Xh[1:], (N * nx,), order="C")
+        )
+
+        # Non-convex constraints, linearized, with virtual buffers.
+        self.con_coeff: list[cp.Parameter] = []
+        self.con_offset: list[cp.Parameter] = []
+        self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
+        self._con_m: list[int] = []
+        for con, m in zip(problem.nonconvex_constraints, self._output_sizes(), strict=True):
+            nodes = problem.node_indices(con)
+            R = nodes.size * m
+            G = cp.Parameter((R, nzn), name=f"G_{con.name}")
+            g0 = cp.Parameter(R, name=f"g0_{con.name}")
+            lin = cp.sum(cp.multiply(G, Zn[np.repeat(nodes, m)]), axis=1) + g0
+            if con.kind is ConstraintKind.INEQUALITY:
+                zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}")
+                constraints.append(lin <= zeta)
+            else:
+                zeta = cp.Variable(R, name=f"buffer_{con.name}")
+                constraints.append(lin == zeta)
+            self.con_coeff.append(G)
+            self.con_offset.append(g0)
+            self.buffers.append((zeta, con.kind))
+
+        # Bounds, boundary values, time mesh.
+        constraints += _scaled_bounds(self.Xh, problem.x_bounds, (N + 1, nx), sc.x_scale, sc.x_center)
+        constraints += _scaled_bounds(self.Uh, problem.u_bounds, (N + 1, nu), sc.u_scale, sc.u_center)
+        if n_p:
+            constraints += _scaled_bounds(self.ph, problem.p_bounds, (n_p,), sc.p_scale, sc.p_center)
+        for node, state in ((0, problem.initial_state), (N, problem.final_state)):
+            if state is None:
+                continue
+            state = np.asarray(state, dtype=float)
+            fixed = np.flatnonzero(np.isfinite(state))
+            if fixed.size:
+                target = (state[fixed] - sc.x_center[fixed]) / sc.x_scale[fixed]
+                constraints.append(self.Xh[node, fixed] == target)
+        if problem.time_mode is TimeMode.FIXED:
+            constraints.append(self.sh == (problem.final_time / N - sc.s_center) / sc.s_scale)
+        else:
+            lo, hi = ((b - sc.s_center) / sc.s_scale for b in problem.s_bounds)
+            constraints += [self.sh >= lo, self.sh <= hi]
+            if problem.time_mode is TimeMode.FREE_SHARED and N > 1:
+                constraints.append(cp.diff(self.sh) == 0)
+        if problem.convex_constraints is not None:
+            constraints += list(problem.convex_constraints(self.variables))
+
+        # Cost.
+        convex_cost = problem.convex_cost(self.variables) if problem.convex_cost is not None else cp.Constant(0.0)
+        self.cost_coeff: list[cp.Parameter] = []
+        self.cost_offset: list[cp.Parameter] = []
+        lin_cost = cp.Constant(0.0)
+        for cost in problem.nonconvex_costs:
+            nodes = problem.node_indices(cost)
+            Gc = cp.Parameter((nodes.size, nzn), name=f"Gc_{cost.name}")
+            c0 = cp.Parameter(nodes.size, name=f"c0_{cost.name}")
+            lin_cost = lin_cost + cp.sum(cp.multiply(Gc, Zn[nodes])) + cp.sum(c0)
+            self.cost_coeff.append(Gc)
+            self.cost_offset.append(c0)
+        self.convex_cost_expr = convex_cost
+        self.cost_expr = convex_cost + lin_cost
+        self.vc_expr = cp.norm1(self.nu_vc)
+        vb_terms = [cp.sum(z) if kind is ConstraintKind.INEQUALITY else cp.norm1(z) for z, kind in self.buffers]
+        self.vb_expr = cp.sum(cp.hstack(vb_terms)) if vb_terms else cp.Constant(0.0)
+        w = self.sqrt_w_tr
+        tr_terms = [cp.sum_squares(w * self.Xh - self.Xw_ref), cp.sum_squares(w * self.Uh - self.Uw_ref)]
+        if problem.time_mode is not TimeMode.FIXED:
+            tr_terms.append(cp.sum_squares(w * self.sh - self.sw_ref))
+        if n_p:
+            tr_terms.append(cp.sum_squares(w * self.ph - self.pw_ref))
+        self.tr_expr = sum(tr_terms[1:], tr_terms[0])
+        objective = self.cost_expr + settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr + self.tr_expr
+        self.cvx = cp.Problem(cp.Minimize(objective), constraints)
+        if not self.cvx.is_dpp():
+            raise ValueError(
+                f"Problem {problem.name!r}: the convex subproblem is not DPP; a plugin's convex cost or "
+                "constraints multiply two parameters (precompute the product as one constant)"
+            )
+
+    def _output_sizes(self) -> list[int]:
+        """Output size of each non-convex constraint, by evaluating it once."""
+        import jax.numpy as jnp
+
+        pb = self.problem
+        x = jnp.asarray(self.scaling.x_center)
+        u = jnp.asarray(self.scaling.u_center)
+        p = jnp.asarray(self.scaling.p_center)
+        c = {k: jnp.asarray(v) for k, v in pb.constant_values().items()}
+        return [int(np.size(con.fn(x, u, p, c))) for con in pb.nonconvex_constraints]
+
+    def compile(self) -> None:
+        """Canonicalize once now (CVXPY caches it), so solves start warm."""
+        self.set_values_for_compile()
+        self.cvx.get_problem_data(self.settings.solver.value)
+
+    def set_values_for_compile(self) -> None:
+        for param in self.cvx.parameters():
+            if param.value is None:
+                param.value = np.zeros(param.shape)
+
+    def update(
+        self,
+        model: Model,
+        Xh_ref: np.ndarray,
+        Uh_ref: np.ndarray,
+        sh_ref: np.ndarray,
+        ph_ref: np.ndarray,
+        constants: dict[str, np.ndarray],
+        w_tr: float,
+    ) -> None:
+        """Load one iteration's parameter values (no recompilation)."""
+        self.dyn_coeff.value = np.asarray(model.dyn_coeff)
+        self.dyn_offset.value = np.asarray(model.dyn_offset)
+        for G, g0, lin in zip(self.con_coeff, self.con_offset, model.constraints, strict=True):
+            G.value = np.asarray(lin.coeff)
+            g0.value = np.asarray(lin.offset)
+        for Gc, c0, lin in zip(self.cost_coeff, self.cost_offset, model.costs, strict=True):
+            Gc.value = np.asarray(lin.coeff)
+            c0.value = np.asarray(lin.offset)
+        self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref)
+        for name, param in self.constants.items():
+            param.value = constants[name]
+
+    def set_trust_region(
+        self, w_tr: float, Xh_ref: np.ndarray, Uh_ref: np.ndarray, sh_ref: np.ndarray, ph_ref: np.ndarray
+    ) -> None:
+        """Set the trust-region weight and centre (scaled reference)."""
+        w = float(np.sqrt(w_tr))
+        self.sqrt_w_tr.value = w
+        self.Xw_ref.value = w * Xh_ref
+        self.Uw_ref.value = w * Uh_ref
+        self.sw_ref.value = w * sh_ref
+        if self.pw_ref is not None:
+            self.pw_ref.value = w * ph_ref
+
+    def solve(self) -> SubproblemSolution:
+        """Solve with the configured backend; never raises a solver error."""
+        opts: dict[str, Any] = dict(self.settings.solver_options)
+        try:
+            self.cvx.solve(solver=self.settings.solver.value, **opts)
+            status = map_cvxpy_status(self.cvx.status)
+            message = "" if status.usable else f"CVXPY status {self.cvx.status!r}"
+        except cp.error.SolverError as err:
+            status, message = SubproblemStatus.FAILED, f"{self.settings.solver.name}: {err}"
+        stats = self.cvx.solver_stats
+        solver_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
+        if not status.usable or self.Xh.value is None:
+            if status.usable:
+                status, message = SubproblemStatus.FAILED, "solver returned no primal solution"
+            return SubproblemSolution(status, None, None, None, None, {}, np.nan, np.nan, np.nan, np.nan,
+                                      np.nan, solver_time, message)
+        return SubproblemSolution(
+            status=status,
+            Xh=np.array(self.Xh.value),
+            Uh=np.array(self.Uh.value),
+            sh=np.array(self.sh.value),
+            ph=np.array(self.ph.value) if self.ph is not None else np.zeros(0),
+            extra={name: np.array(var.value) for name, var in self.extra.items()},
+            cost=float(self.cost_expr.value),
+            convex_cost=float(self.convex_cost_expr.value),
+            vc_l1=float(self.vc_expr.value),
+            vb_l1=float(self.vb_expr.value),
+            tr_term=float(self.tr_expr.value),
+            solver_time=solver_time,
+            message=message,
+        )
