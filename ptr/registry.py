@@ -12,7 +12,7 @@ Entry points are read lazily, the first time a name is looked up or listed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -20,17 +20,23 @@ ENTRY_POINT_GROUP = "ptr.problems"
 
 Factory = Callable[..., Any]
 _factories: dict[str, Factory] = {}
+_settings: dict[str, dict[str, Any]] = {}
 _entry_points_loaded = False
 
 
-def register(name: str) -> Callable[[Factory], Factory]:
-    """Decorator registering a problem factory under ``name``."""
+def register(name: str, settings: Mapping[str, Any] | None = None) -> Callable[[Factory], Factory]:
+    """Decorator registering a problem factory under ``name``.
+
+    ``settings`` are the keyword arguments of :class:`ptr.Settings` the problem
+    was tuned with (see :func:`recommended_settings`).
+    """
 
     def decorate(factory: Factory) -> Factory:
         existing = _factories.get(name)
         if existing is not None and existing is not factory:
             raise ValueError(f"a problem named {name!r} is already registered ({existing.__module__})")
         _factories[name] = factory
+        _settings[name] = dict(settings or {})
         return factory
 
     return decorate
@@ -59,3 +65,9 @@ def get(name: str) -> Factory:
         return _factories[name]
     except KeyError:
         raise KeyError(f"no problem named {name!r}; registered: {', '.join(available()) or 'none'}") from None
+
+
+def recommended_settings(name: str) -> dict[str, Any]:
+    """The ``ptr.Settings`` keyword arguments registered with problem ``name``."""
+    get(name)
+    return dict(_settings.get(name, {}))

@@ -62,7 +62,7 @@ class Settings:
     w_vc: float = 1e4
     w_vb: float = 1e4
     tol_step: float = 1e-4
-    tol_cost: float = 1e-7
+    tol_cost: float = 1e-9
     tol_vc: float = 1e-7
     tol_vb: float = 1e-7
     tol_defect: float = 1e-6
