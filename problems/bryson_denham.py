@@ -21,7 +21,7 @@ import ptr
 from problems.min_energy_double_integrator import foh_energy
 
 
-def optimal_cost(l: float) -> float:  # noqa: E741 (the problem's own name)
+def optimal_cost(l: float) -> float:
     """``4 / (9 l)`` for ``l <= 1/6``."""
     if not 0 < l <= 1.0 / 6.0:
         raise ValueError(f"the closed form needs 0 < l <= 1/6, got l = {l}")
@@ -39,7 +39,7 @@ def dynamics(x, u, p, c):
 RECOMMENDED_SETTINGS = {"w_tr": 0.01, "max_iterations": 100}
 
 @ptr.register("bryson_denham", settings=RECOMMENDED_SETTINGS)
-def make(l: float = 1.0 / 9.0, N: int = 36) -> ptr.Problem:  # noqa: E741
+def make(l: float = 1.0 / 9.0, N: int = 36) -> ptr.Problem:
     """On ``N`` intervals of ``[0, 1]``."""
     T = 1.0
 

@@ -16,7 +16,7 @@ import jax
 if os.environ.get("PTR_KEEP_JAX_PRECISION", "") != "1":
     jax.config.update("jax_enable_x64", True)
 
-from ptr.problem import (  # noqa: E402
+from ptr.problem import (
     ConstraintKind,
     Guess,
     NonconvexConstraint,
@@ -26,11 +26,11 @@ from ptr.problem import (  # noqa: E402
     TimeMode,
     Variables,
 )
-from ptr.registry import available, get, register  # noqa: E402
-from ptr.result import IterationRecord, Result  # noqa: E402
-from ptr.settings import ConvexSolver, Settings  # noqa: E402
-from ptr.solver import Solver, solve  # noqa: E402
-from ptr.status import Status, SubproblemStatus  # noqa: E402
+from ptr.registry import available, get, register
+from ptr.result import IterationRecord, Result
+from ptr.settings import ConvexSolver, Settings
+from ptr.solver import Solver, solve
+from ptr.status import Status, SubproblemStatus
 
 __all__ = [
     "ConstraintKind",

@@ -1,7 +1,7 @@
 """The ``ptr`` command: list the registered problems, solve one by name.
 
     ptr list
-    ptr solve brachistochrone [--quiet] [--json FILE]
+    ptr solve NAME [--quiet] [--json FILE]
 
 Exit status: 0 converged, 1 solved but not converged (or a subproblem
 failed), 2 bad input.
