@@ -64,6 +64,13 @@ class Solver:
     """
 
     def __init__(self, problem: Problem, settings: Settings | None = None) -> None:
+        import jax
+
+        if not jax.config.jax_enable_x64:
+            raise RuntimeError(
+                "ptr needs 64-bit JAX: PTR_KEEP_JAX_PRECISION=1 was set and jax_enable_x64 is off; "
+                "enable it with jax.config.update('jax_enable_x64', True) before building a Solver"
+            )
         self.problem = problem
         self.settings = settings if settings is not None else Settings()
         t0 = time.perf_counter()

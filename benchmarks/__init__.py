@@ -1,0 +1,1 @@
+"""Benchmarks: rerunnable speed and convergence measurements (never asserted in tests)."""
