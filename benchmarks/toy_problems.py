@@ -57,7 +57,8 @@ def run_case(label: str, name: str, kwargs: str, repeats: int) -> dict:
     import ptr
     from ptr.registry import recommended_settings
 
-    problem = ptr.get(name)(**eval(kwargs, {"ptr": ptr}))  # noqa: S307 (the benchmark's own literals)
+    # kwargs are this file's own literals (shared with the cold-process source)
+    problem = ptr.get(name)(**eval(kwargs, {"ptr": ptr}))
     settings = ptr.Settings(**recommended_settings(name), verbose=False)
     t0 = time.perf_counter()
     solver = ptr.Solver(problem, settings)
