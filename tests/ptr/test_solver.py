@@ -146,3 +146,36 @@ def test_static_parameter_is_optimized() -> None:
     result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
     assert result.converged, result.message
     assert result.p[0] == pytest.approx(3.0, rel=1e-6)
+
+
+def test_nonconvex_cost_and_equality_constraint() -> None:
+    """x' = u on [0, 1], x(0) = 0: an equality x(1)^2 = 4 (non-convex, linearized with a
+    buffer) and a non-convex cost -cos(p - 1.5) on a static parameter; the optimum is
+    x(1) = 2 (from a positive guess) and p = 1.5, reached only through linearizations."""
+    N, T = 8, 1.0
+
+    def guess(c):
+        return ptr.Guess(X=np.linspace(0, 1, N + 1)[:, None], U=np.ones((N + 1, 1)),
+                         s=np.full(N, T / N), p=np.array([0.0]))
+
+    problem = ptr.Problem(
+        name="nonconvex_parts", nx=1, nu=1, n_params=1, N=N,
+        dynamics=lambda x, u, p, c: u,
+        guess=guess, time_mode=ptr.TimeMode.FIXED, final_time=T,
+        u_bounds=(np.array([-5.0]), np.array([5.0])),
+        p_bounds=(np.array([-1.0]), np.array([3.0])),  # 1.5 is the only local minimum here
+        initial_state=np.array([0.0]),
+        convex_cost=lambda v: cp.sum_squares(v.U) / (N + 1),
+        nonconvex_constraints=(
+            ptr.NonconvexConstraint(name="square_end", fn=lambda x, u, p, c: x[0] ** 2 - 4.0, nodes=[-1],
+                                    kind=ptr.ConstraintKind.EQUALITY),
+        ),
+        nonconvex_costs=(ptr.NonconvexCost(name="cosine", fn=lambda x, u, p, c: -jnp.cos(p[0] - 1.5), nodes=[0]),),
+    )
+    # The trust region must outweigh the curvature the linearized cost neglects
+    # (about 1 * p_scale^2 = 4 here), or the steps bounce between the bounds.
+    result = ptr.Solver(problem, ptr.Settings(w_tr=5.0, max_iterations=200, verbose=False)).solve()
+    assert result.converged, result.message
+    assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
+    assert result.violation <= 1e-6
+    assert result.p[0] == pytest.approx(1.5, abs=1e-3)
