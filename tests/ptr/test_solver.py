@@ -179,3 +179,24 @@ def test_nonconvex_cost_and_equality_constraint() -> None:
     assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
     assert result.violation <= 1e-6
     assert result.p[0] == pytest.approx(1.5, abs=1e-3)
+
+
+def test_extra_convex_variables_are_returned() -> None:
+    """A plugin's extra convex variable (like the UGV problem's gamma_e): minimize
+    gamma >= (x_N - 3)^2 with x' = u, |u| <= 2 on [0, 1] from 0: gamma* = 1, x_N = 2."""
+    N, T = 5, 1.0
+
+    def guess(c):
+        return ptr.Guess(X=np.zeros((N + 1, 1)), U=np.zeros((N + 1, 1)), s=np.full(N, T / N), p=np.zeros(0))
+
+    problem = ptr.Problem(
+        name="extra", nx=1, nu=1, N=N, dynamics=lambda x, u, p, c: u, guess=guess,
+        time_mode=ptr.TimeMode.FIXED, final_time=T, u_bounds=(np.array([-2.0]), np.array([2.0])),
+        initial_state=np.array([0.0]), extra_variables={"gamma": ()},
+        convex_constraints=lambda v: [v.extra["gamma"] >= cp.square(v.X[N, 0] - 3.0)],
+        convex_cost=lambda v: v.extra["gamma"],
+    )
+    result = ptr.Solver(problem, ptr.Settings(w_tr=0.1, verbose=False)).solve()
+    assert result.converged, result.message
+    assert float(result.extra["gamma"]) == pytest.approx(1.0, abs=1e-5)
+    assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
