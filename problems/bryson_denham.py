@@ -14,11 +14,10 @@ linearized with a virtual buffer) to exercise that machinery on a known answer.
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
 import ptr
-from problems.min_energy_double_integrator import foh_energy
+from problems.min_energy_double_integrator import dynamics, foh_energy
 
 
 def optimal_cost(l: float) -> float:
@@ -26,11 +25,6 @@ def optimal_cost(l: float) -> float:
     if not 0 < l <= 1.0 / 6.0:
         raise ValueError(f"the closed form needs 0 < l <= 1/6, got l = {l}")
     return 4.0 / (9.0 * l)
-
-
-def dynamics(x, u, p, c):
-    """``(x, v)' = (v, u)``."""
-    return jnp.array([x[1], u[0]])
 
 
 #: Solver settings this problem was tuned with (keyword arguments of
