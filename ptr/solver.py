@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from typing import TextIO
+from typing import Any, TextIO
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ptr.linearize import Model, make_model
 from ptr.log import IterationLog
-from ptr.problem import Array, Guess, Problem, TimeMode
+from ptr.problem import Array, ConstraintKind, Guess, Problem, TimeMode
 from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import Settings
@@ -64,8 +65,6 @@ class Solver:
     """
 
     def __init__(self, problem: Problem, settings: Settings | None = None) -> None:
-        import jax
-
         if not jax.config.jax_enable_x64:
             raise RuntimeError(
                 "ptr needs 64-bit JAX: PTR_KEEP_JAX_PRECISION=1 was set and jax_enable_x64 is off; "
@@ -105,14 +104,17 @@ class Solver:
         )
 
     @staticmethod
-    def _model_args(guess: Guess, constants: Mapping[str, np.ndarray]) -> tuple:
+    def _model_args(guess: Guess, constants: Mapping[str, Any]) -> tuple:
         c = {k: jnp.asarray(v) for k, v in constants.items()}
         return (jnp.asarray(guess.X), jnp.asarray(guess.U), jnp.asarray(guess.s), jnp.asarray(guess.p), c)
 
     def model(self, guess: Guess, constants: Mapping[str, np.ndarray] | None = None) -> Model:
-        """The affine model about ``guess`` (compiled; no re-tracing)."""
-        values = self.problem.constant_values(constants)
-        return self._model(*self._model_args(guess, values))
+        """The affine model about ``guess`` (compiled; no re-tracing), as numpy arrays."""
+        return self._evaluate(guess, self.problem.constant_values(constants))
+
+    def _evaluate(self, guess: Guess, constants: Mapping[str, Any]) -> Model:
+        """Run the compiled model on already-validated constants; block and bring it to numpy."""
+        return jax.tree_util.tree_map(np.asarray, self._model(*self._model_args(guess, constants)))
 
     # -- the loop ------------------------------------------------------------
     def solve(
@@ -133,11 +135,12 @@ class Solver:
         t_start = time.perf_counter()
         values = problem.constant_values(constants)
         ref = check_guess(problem, guess if guess is not None else problem.guess(values))
+        c = {k: jnp.asarray(v) for k, v in values.items()}  # once per solve, not per iteration
         log = IterationLog(problem.name, settings.verbose if verbose is None else verbose, stream)
         log.header()
 
         t0 = time.perf_counter()
-        model = _materialize(self.model(ref, values))
+        model = self._evaluate(ref, c)
         t_disc_first = time.perf_counter() - t0
         ref_h = self._to_scaled(*ref)
         history: list[IterationRecord] = []
@@ -168,7 +171,7 @@ class Solver:
             new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
             new = Guess(*self._from_scaled(*new_h))
             t_disc0 = time.perf_counter()
-            new_model = _materialize(self.model(new, values))
+            new_model = self._evaluate(new, c)
             t_disc = time.perf_counter() - t_disc0
             step = max(float(np.max(np.abs(a - b))) if a.size else 0.0 for a, b in zip(new_h, ref_h, strict=True))
             defect = float(np.max(np.abs(new_model.defect)))
@@ -226,17 +229,8 @@ class Solver:
         return result
 
 
-def _materialize(model: Model) -> Model:
-    """Block on the device and bring the model's arrays to numpy."""
-    import jax
-
-    return jax.tree_util.tree_map(np.asarray, model)
-
-
 def _violation(problem: Problem, model: Model) -> float:
     """Largest scaled violation of the non-convex constraints at the model's reference."""
-    from ptr.problem import ConstraintKind
-
     worst = 0.0
     for con, lin in zip(problem.nonconvex_constraints, model.constraints, strict=True):
         val = np.asarray(lin.value)

@@ -218,13 +218,10 @@ class Subproblem:
 
     def compile(self) -> None:
         """Canonicalize once now (CVXPY caches it), so solves start warm."""
-        self.set_values_for_compile()
-        self.cvx.get_problem_data(self.settings.solver.value)
-
-    def set_values_for_compile(self) -> None:
         for param in self.cvx.parameters():
             if param.value is None:
                 param.value = np.zeros(param.shape)
+        self.cvx.get_problem_data(self.settings.solver.value)
 
     def update(
         self,
