@@ -31,6 +31,11 @@ CASES = [
         "min_time_double_integrator",
         "{'x0': 1.0, 'v0': 1.0, 'N': 50, 'time_mode': ptr.TimeMode.FREE_PER_INTERVAL}",
     ),
+    (
+        "min_time_double_integrator (1,0) N=50 per-interval s_k",
+        "min_time_double_integrator",
+        "{'x0': 1.0, 'v0': 0.0, 'N': 50, 'time_mode': ptr.TimeMode.FREE_PER_INTERVAL}",
+    ),
     ("brachistochrone", "brachistochrone", "{}"),
     ("bryson_denham", "bryson_denham", "{}"),
     ("unicycle_obstacles", "unicycle_obstacles", "{}"),

@@ -39,12 +39,7 @@ def dynamics(x, u, p, c):
     return jnp.array([x[2] * jnp.sin(theta), -x[2] * jnp.cos(theta), G * jnp.cos(theta)])
 
 
-#: Solver settings this problem was tuned with (keyword arguments of
-#: ``ptr.Settings``): PTR is sensitive to the trust-region weight relative to
-#: the cost's scale, and these are the values its tests and benchmarks use.
-RECOMMENDED_SETTINGS = {"w_tr": 0.1, "max_iterations": 100}
-
-@ptr.register("brachistochrone", settings=RECOMMENDED_SETTINGS)
+@ptr.register("brachistochrone")
 def make(
     start: tuple[float, float] = (0.0, 10.0),
     end: tuple[float, float] = (10.0, 5.0),

@@ -27,12 +27,7 @@ def optimal_cost(l: float) -> float:
     return 4.0 / (9.0 * l)
 
 
-#: Solver settings this problem was tuned with (keyword arguments of
-#: ``ptr.Settings``): PTR is sensitive to the trust-region weight relative to
-#: the cost's scale, and these are the values its tests and benchmarks use.
-RECOMMENDED_SETTINGS = {"w_tr": 0.01, "max_iterations": 100}
-
-@ptr.register("bryson_denham", settings=RECOMMENDED_SETTINGS)
+@ptr.register("bryson_denham")
 def make(l: float = 1.0 / 9.0, N: int = 36) -> ptr.Problem:
     """On ``N`` intervals of ``[0, 1]``."""
     T = 1.0

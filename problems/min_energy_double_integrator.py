@@ -34,12 +34,7 @@ def foh_energy(U: cp.Expression, dt: float) -> cp.Expression:
     return dt / 6.0 * (cp.sum_squares(u0) + cp.sum_squares(u1) + cp.sum_squares(u0 + u1))
 
 
-#: Solver settings this problem was tuned with (keyword arguments of
-#: ``ptr.Settings``): PTR is sensitive to the trust-region weight relative to
-#: the cost's scale, and these are the values its tests and benchmarks use.
-RECOMMENDED_SETTINGS = {"w_tr": 0.01, "max_iterations": 100}
-
-@ptr.register("min_energy_double_integrator", settings=RECOMMENDED_SETTINGS)
+@ptr.register("min_energy_double_integrator")
 def make(d: float = 1.0, T: float = 1.0, N: int = 20) -> ptr.Problem:
     """Move ``d`` in time ``T`` on ``N`` intervals."""
 

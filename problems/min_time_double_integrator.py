@@ -32,12 +32,7 @@ def dynamics(x, u, p, c):
     return jnp.array([x[1], u[0]])
 
 
-#: Solver settings this problem was tuned with (keyword arguments of
-#: ``ptr.Settings``): PTR is sensitive to the trust-region weight relative to
-#: the cost's scale, and these are the values its tests and benchmarks use.
-RECOMMENDED_SETTINGS = {"w_tr": 0.01, "max_iterations": 100}
-
-@ptr.register("min_time_double_integrator", settings=RECOMMENDED_SETTINGS)
+@ptr.register("min_time_double_integrator")
 def make(
     x0: float = 1.0,
     v0: float = 0.0,

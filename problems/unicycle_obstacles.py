@@ -11,12 +11,14 @@ matches the nodes. The final time is bounded below by the straight-line time
 
 from __future__ import annotations
 
+import cvxpy as cp
 import jax.numpy as jnp
 import numpy as np
 
 import ptr
 
 OBSTACLES = (((3.0, 0.4), 1.0), ((7.0, -0.6), 1.0))
+OMEGA_WEIGHT = 3e-2
 
 
 def dynamics(x, u, p, c):
@@ -34,12 +36,7 @@ def keep_out(center: tuple[float, float], radius: float):
     return fn
 
 
-#: Solver settings this problem was tuned with (keyword arguments of
-#: ``ptr.Settings``): PTR is sensitive to the trust-region weight relative to
-#: the cost's scale, and these are the values its tests and benchmarks use.
-RECOMMENDED_SETTINGS = {"w_tr": 0.02, "max_iterations": 200}
-
-@ptr.register("unicycle_obstacles", settings=RECOMMENDED_SETTINGS)
+@ptr.register("unicycle_obstacles")
 def make(
     start: tuple[float, float, float] = (0.0, 0.0, 0.0),
     goal: tuple[float, float, float] = (10.0, 0.0, 0.0),
@@ -74,7 +71,10 @@ def make(
         u_bounds=(np.array([0.0, -omega_max]), np.array([v_max, omega_max])),
         initial_state=start_a,
         final_state=goal_a,
-        convex_cost=lambda v: v.tf,
+        # Minimum time, plus a small turn-rate regularization: on the straight
+        # stretches the time is insensitive to omega, and without it the input
+        # chatters along that flat direction and the iterates never settle.
+        convex_cost=lambda v: v.tf + OMEGA_WEIGHT * cp.sum_squares(v.U[:, 1]) / (N + 1),
         nonconvex_constraints=tuple(
             ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(c, r), scale=r**2)
             for i, (c, r) in enumerate(obstacles)

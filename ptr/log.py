@@ -17,6 +17,7 @@ _COLUMNS = (
     ("viol", 9, lambda r: f"{r.violation:9.2e}"),
     ("tr", 9, lambda r: f"{r.tr:9.2e}"),
     ("step", 9, lambda r: f"{r.step:9.2e}"),
+    ("w_tr", 8, lambda r: f"{r.w_tr:8.1e}"),
     ("subproblem", 18, lambda r: f"{r.subproblem.value:>18s}"),
     ("ms", 8, lambda r: f"{1e3 * r.t_total:8.1f}"),
 )

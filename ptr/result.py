@@ -24,6 +24,7 @@ class IterationRecord:
             solution (0 when none is violated or there are none).
         tr: the trust-region term ``w_tr * ||z_hat - z_hat_ref||^2``.
         step: infinity norm of the scaled step.
+        w_tr: the trust-region weight this iteration's subproblem used.
         subproblem: the subproblem's status.
         t_discretize, t_solve, t_solver, t_other: seconds spent linearizing,
             in the whole CVXPY solve call, inside the backend alone (part of
@@ -38,6 +39,7 @@ class IterationRecord:
     violation: float
     tr: float
     step: float
+    w_tr: float
     subproblem: SubproblemStatus
     t_discretize: float
     t_solve: float

@@ -35,7 +35,8 @@ class Settings:
         max_iterations: PTR iterations at most.
         w_tr: weight of the soft trust region ``w_tr * ||z_hat - z_hat_ref||^2``
             on the scaled step (larger: shorter, safer steps; smaller: faster
-            progress but possible oscillation).
+            progress but possible oscillation); with ``adapt_w_tr`` only the
+            starting value.
         w_vc: weight of the exact l1 penalty on virtual control (must exceed
             the dynamics' multipliers for the penalty to be exact).
         w_vb: weight of the exact l1 penalty on virtual buffers of linearized
@@ -51,13 +52,22 @@ class Settings:
             new solution below it.
         tol_feasibility: ... and the largest violation of a non-convex
             constraint at the new solution (in its scaled units) below it.
+        adapt_w_tr: adapt the trust-region weight from the direction of two
+            consecutive steps: when a step reverses the previous one (cosine
+            below ``-tr_cosine``) the iterates oscillate and ``w_tr`` is
+            multiplied by ``tr_factor``; when it continues it (cosine above
+            ``tr_cosine``) they crawl and ``w_tr`` is divided by it. ``w_tr`` is
+            then only the starting weight. Off: plain PTR with a fixed weight.
+        w_tr_min, w_tr_max: the range the adapted weight stays in.
+        tr_factor: the factor the weight changes by (> 1).
+        tr_cosine: the cosine threshold, in (0, 1).
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
         verbose: print the iteration table.
     """
 
-    max_iterations: int = 50
+    max_iterations: int = 100
     w_tr: float = 1e-2
     w_vc: float = 1e4
     w_vb: float = 1e4
@@ -67,6 +77,11 @@ class Settings:
     tol_vb: float = 1e-7
     tol_defect: float = 1e-6
     tol_feasibility: float = 1e-6
+    adapt_w_tr: bool = True
+    w_tr_min: float = 1e-4
+    w_tr_max: float = 1e4
+    tr_factor: float = 2.0
+    tr_cosine: float = 0.5
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -77,7 +92,7 @@ class Settings:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"Settings.{name} must be an int >= 1, got {value!r}")
-        for name in ("w_tr", "w_vc", "w_vb"):
+        for name in ("w_tr", "w_vc", "w_vb", "w_tr_min", "w_tr_max"):
             value = getattr(self, name)
             if not _is_real(value) or not value > 0:
                 raise ValueError(f"Settings.{name} must be a float > 0, got {value!r}")
@@ -85,6 +100,16 @@ class Settings:
             value = getattr(self, name)
             if not _is_real(value) or not value >= 0:
                 raise ValueError(f"Settings.{name} must be a float >= 0, got {value!r}")
+        if not self.w_tr_min <= self.w_tr <= self.w_tr_max:
+            raise ValueError(
+                f"Settings.w_tr must lie in [w_tr_min, w_tr_max] = [{self.w_tr_min}, {self.w_tr_max}], got {self.w_tr}"
+            )
+        if not (_is_real(self.tr_factor) and self.tr_factor > 1):
+            raise ValueError(f"Settings.tr_factor must be a float > 1, got {self.tr_factor!r}")
+        if not (_is_real(self.tr_cosine) and 0 < self.tr_cosine < 1):
+            raise ValueError(f"Settings.tr_cosine must be a float in (0, 1), got {self.tr_cosine!r}")
+        if not isinstance(self.adapt_w_tr, bool):
+            raise ValueError(f"Settings.adapt_w_tr must be a bool, got {self.adapt_w_tr!r}")
         if not isinstance(self.solver, ConvexSolver):
             raise ValueError(
                 f"Settings.solver must be a ConvexSolver ({', '.join(s.name for s in ConvexSolver)}), "

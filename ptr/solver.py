@@ -147,10 +147,12 @@ class Solver:
         extra: dict[str, np.ndarray] = {}
         status, message = Status.MAX_ITERATIONS, Status.MAX_ITERATIONS.message
         cost = float("nan")
+        w_tr = settings.w_tr
+        last_step: np.ndarray | None = None
 
         for it in range(1, settings.max_iterations + 1):
             t_it = time.perf_counter()
-            sub.update(model, *ref_h, values, settings.w_tr)
+            sub.update(model, *ref_h, values, w_tr)
             t_solve0 = time.perf_counter()
             sol = sub.solve()
             t_solve = time.perf_counter() - t_solve0
@@ -161,7 +163,7 @@ class Solver:
                 history.append(
                     IterationRecord(
                         iteration=it, cost=nan, defect=nan, vc=nan, vb=nan, violation=nan, tr=nan, step=nan,
-                        subproblem=sol.status, t_discretize=0.0,
+                        w_tr=w_tr, subproblem=sol.status, t_discretize=0.0,
                         t_solve=t_solve, t_solver=sol.solver_time,
                         t_other=time.perf_counter() - t_it - t_solve,
                     )
@@ -169,6 +171,7 @@ class Solver:
                 log.row(history[-1])
                 break
             new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
+            ref_h_old = ref_h
             new = Guess(*self._from_scaled(*new_h))
             t_disc0 = time.perf_counter()
             new_model = self._evaluate(new, c)
@@ -179,12 +182,16 @@ class Solver:
             t_other = max(time.perf_counter() - t_it - t_solve - t_disc, 0.0)
             record = IterationRecord(
                 iteration=it, cost=sol.cost, defect=defect, vc=sol.vc_l1, vb=sol.vb_l1, violation=violation,
-                tr=sol.tr_term, step=step, subproblem=sol.status,
+                tr=sol.tr_term, step=step, w_tr=w_tr, subproblem=sol.status,
                 t_discretize=t_disc, t_solve=t_solve, t_solver=sol.solver_time, t_other=t_other,
             )
             history.append(record)
             log.row(record)
             ref, ref_h, model, extra = new, new_h, new_model, sol.extra
+            if settings.adapt_w_tr:
+                this_step = np.concatenate([(a - b).ravel() for a, b in zip(new_h, ref_h_old, strict=True)])
+                w_tr = _adapt_weight(w_tr, this_step, last_step, settings)
+                last_step = this_step
             settled = abs(sol.cost - cost) <= settings.tol_cost * max(1.0, abs(cost)) if it > 1 else False
             cost = sol.cost
             if (
@@ -227,6 +234,23 @@ class Solver:
             f"{status.label} after {result.iterations} iterations in {1e3 * t_total:.1f} ms: {message}"
         )
         return result
+
+
+def _adapt_weight(w_tr: float, step: np.ndarray, last: np.ndarray | None, settings: Settings) -> float:
+    """One update of the trust-region weight (``Settings.adapt_w_tr``): a step
+    that reverses the previous one means the iterates oscillate, so stiffen; a
+    step that continues it means they crawl, so relax."""
+    if last is None:
+        return w_tr
+    norm = float(np.linalg.norm(step) * np.linalg.norm(last))
+    if norm == 0.0:
+        return w_tr
+    cosine = float(step @ last) / norm
+    if cosine < -settings.tr_cosine:
+        return min(w_tr * settings.tr_factor, settings.w_tr_max)
+    if cosine > settings.tr_cosine:
+        return max(w_tr / settings.tr_factor, settings.w_tr_min)
+    return w_tr
 
 
 def _violation(problem: Problem, model: Model) -> float:

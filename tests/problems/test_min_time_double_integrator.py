@@ -15,6 +15,7 @@ from tests.conftest import assert_reintegration_matches, solve_registered
     [
         (1.0, 0.0, ptr.TimeMode.FREE_SHARED),
         (1.0, 1.0, ptr.TimeMode.FREE_SHARED),
+        (1.0, 0.0, ptr.TimeMode.FREE_PER_INTERVAL),
         (1.0, 1.0, ptr.TimeMode.FREE_PER_INTERVAL),
     ],
 )

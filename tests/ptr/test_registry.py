@@ -29,7 +29,18 @@ def test_every_registered_name_builds_a_problem() -> None:
         problem = ptr.get(name)()
         assert isinstance(problem, ptr.Problem)
         assert problem.name == name
-        assert "w_tr" in registry.recommended_settings(name)
+        assert registry.recommended_settings(name) == {}  # the defaults solve every toy
+
+
+def test_recommended_settings_round_trip() -> None:
+    factory = ptr.register("tuned_for_test", settings={"w_tr": 0.5})(lambda: None)
+    try:
+        assert registry.recommended_settings("tuned_for_test") == {"w_tr": 0.5}
+        assert ptr.Settings(**registry.recommended_settings("tuned_for_test")).w_tr == 0.5
+    finally:
+        registry._factories.pop("tuned_for_test")
+        registry._settings.pop("tuned_for_test")
+    assert factory() is None
 
 
 def test_unknown_name_lists_the_known_ones() -> None:

@@ -1,0 +1,49 @@
+"""The trust-region weight adaptation (``Settings.adapt_w_tr``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptr
+from ptr.solver import _adapt_weight
+
+SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr_cosine=0.5)
+
+
+@pytest.mark.parametrize(
+    ("step", "last", "w_in", "w_out"),
+    [
+        ([1.0, 0.0], None, 1.0, 1.0),  # first step: nothing to compare with
+        ([-1.0, 0.1], [1.0, 0.0], 1.0, 2.0),  # reversal: oscillation, stiffen
+        ([1.0, 0.1], [1.0, 0.0], 1.0, 0.5),  # continuation: crawl, relax
+        ([0.0, 1.0], [1.0, 0.0], 1.0, 1.0),  # orthogonal: keep
+        ([-1.0, 0.0], [1.0, 0.0], 4.0, 4.0),  # clamped above
+        ([1.0, 0.0], [1.0, 0.0], 0.25, 0.25),  # clamped below
+        ([0.0, 0.0], [1.0, 0.0], 1.0, 1.0),  # zero step
+    ],
+)
+def test_adapt_weight_rule(step, last, w_in, w_out) -> None:
+    last = None if last is None else np.asarray(last)
+    assert _adapt_weight(w_in, np.asarray(step), last, SETTINGS) == w_out
+
+
+def test_fixed_weight_that_oscillates_is_rescued_by_adaptation() -> None:
+    """Plain PTR with w_tr = 0.01 oscillates on the brachistochrone and never
+    converges; the same start with adaptation converges to the cycloid."""
+    problem = ptr.get("brachistochrone")()
+    fixed = ptr.Solver(problem, ptr.Settings(w_tr=0.01, adapt_w_tr=False, verbose=False)).solve()
+    assert fixed.status is ptr.Status.MAX_ITERATIONS
+    adaptive = ptr.Solver(problem, ptr.Settings(w_tr=0.01, verbose=False)).solve()
+    assert adaptive.converged
+    assert adaptive.tf == pytest.approx(1.801603, rel=1e-4)
+    weights = adaptive.trace("w_tr")
+    assert weights.max() > 0.01  # it did stiffen somewhere
+
+
+@pytest.mark.parametrize("w_tr", [1e-3, 1.0, 10.0])
+def test_converges_from_starting_weights_over_four_decades(w_tr: float) -> None:
+    problem = ptr.get("min_time_double_integrator")(x0=1.0, v0=1.0)
+    result = ptr.Solver(problem, ptr.Settings(w_tr=w_tr, verbose=False)).solve()
+    assert result.converged, result.message
+    assert result.tf == pytest.approx(3.449490, rel=0.01)
