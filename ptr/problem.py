@@ -110,6 +110,11 @@ class Variables(NamedTuple):
         tf: total duration ``sum(s)`` (final time minus initial time).
         c: runtime constants as CVXPY Parameters, by name.
         extra: plugin-declared extra convex variables, by name.
+        ref: the reference trajectory of the iteration as CVXPY Parameters
+            (a :class:`Guess` of ``X, U, s, p`` in physical units). A convex
+            term in ``v.X - v.ref.X`` that vanishes at the reference (for
+            example the curvature a linearized cost loses) changes the steps
+            but not the converged solution.
     """
 
     X: Any
@@ -119,6 +124,7 @@ class Variables(NamedTuple):
     tf: Any
     c: Mapping[str, Any]
     extra: Mapping[str, Any]
+    ref: Any = None
 
 
 class Guess(NamedTuple):

@@ -52,15 +52,20 @@ class Settings:
             new solution below it.
         tol_feasibility: ... and the largest violation of a non-convex
             constraint at the new solution (in its scaled units) below it.
-        adapt_w_tr: adapt the trust-region weight from the direction of two
-            consecutive steps: when a step reverses the previous one (cosine
-            below ``-tr_cosine``) the iterates oscillate and ``w_tr`` is
-            multiplied by ``tr_factor``; when it continues it (cosine above
-            ``tr_cosine``) they crawl and ``w_tr`` is divided by it. ``w_tr`` is
-            then only the starting weight. Off: plain PTR with a fixed weight.
+        adapt_w_tr: adapt the trust-region weight every iteration: multiply it
+            by ``tr_factor`` when the linearization's relative error over the
+            step exceeds ``tr_model_error`` or when the step reverses the
+            previous one (cosine below ``-tr_cosine``: oscillation); divide it
+            when the step continues the previous one (cosine above
+            ``tr_cosine``) without shrinking to less than half, with an
+            accurate linearization (crawl). ``w_tr`` is then only the starting
+            weight. Off: plain PTR with a fixed weight.
         w_tr_min, w_tr_max: the range the adapted weight stays in.
         tr_factor: the factor the weight changes by (> 1).
         tr_cosine: the cosine threshold, in (0, 1).
+        tr_model_error: the relative linearization error (the defect after a
+            step that the virtual control does not account for, over the step;
+            scaled) above which the weight is stiffened.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
@@ -82,6 +87,7 @@ class Settings:
     w_tr_max: float = 1e4
     tr_factor: float = 2.0
     tr_cosine: float = 0.5
+    tr_model_error: float = 0.1
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -108,6 +114,8 @@ class Settings:
             raise ValueError(f"Settings.tr_factor must be a float > 1, got {self.tr_factor!r}")
         if not (_is_real(self.tr_cosine) and 0 < self.tr_cosine < 1):
             raise ValueError(f"Settings.tr_cosine must be a float in (0, 1), got {self.tr_cosine!r}")
+        if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
+            raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
         if not isinstance(self.adapt_w_tr, bool):
             raise ValueError(f"Settings.adapt_w_tr must be a bool, got {self.adapt_w_tr!r}")
         if not isinstance(self.solver, ConvexSolver):

@@ -171,7 +171,6 @@ class Solver:
                 log.row(history[-1])
                 break
             new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
-            ref_h_old = ref_h
             new = Guess(*self._from_scaled(*new_h))
             t_disc0 = time.perf_counter()
             new_model = self._evaluate(new, c)
@@ -179,6 +178,10 @@ class Solver:
             step = max(float(np.max(np.abs(a - b))) if a.size else 0.0 for a, b in zip(new_h, ref_h, strict=True))
             defect = float(np.max(np.abs(new_model.defect)))
             violation = _violation(problem, new_model)
+            # Relative error of the linear model over this step: the true defect
+            # x_next - x_{k+1} beyond what the virtual control accounted for (the
+            # subproblem enforces x_{k+1} = linear model + nu), over the step.
+            model_error = float(np.max(np.abs(new_model.defect + sol.nu))) / step if step > 0 else 0.0
             t_other = max(time.perf_counter() - t_it - t_solve - t_disc, 0.0)
             record = IterationRecord(
                 iteration=it, cost=sol.cost, defect=defect, vc=sol.vc_l1, vb=sol.vb_l1, violation=violation,
@@ -187,11 +190,11 @@ class Solver:
             )
             history.append(record)
             log.row(record)
-            ref, ref_h, model, extra = new, new_h, new_model, sol.extra
             if settings.adapt_w_tr:
-                this_step = np.concatenate([(a - b).ravel() for a, b in zip(new_h, ref_h_old, strict=True)])
-                w_tr = _adapt_weight(w_tr, this_step, last_step, settings)
+                this_step = np.concatenate([(a - b).ravel() for a, b in zip(new_h, ref_h, strict=True)])
+                w_tr = _adapt_weight(w_tr, this_step, last_step, model_error, settings)
                 last_step = this_step
+            ref, ref_h, model, extra = new, new_h, new_model, sol.extra
             settled = abs(sol.cost - cost) <= settings.tol_cost * max(1.0, abs(cost)) if it > 1 else False
             cost = sol.cost
             if (
@@ -236,19 +239,32 @@ class Solver:
         return result
 
 
-def _adapt_weight(w_tr: float, step: np.ndarray, last: np.ndarray | None, settings: Settings) -> float:
-    """One update of the trust-region weight (``Settings.adapt_w_tr``): a step
-    that reverses the previous one means the iterates oscillate, so stiffen; a
-    step that continues it means they crawl, so relax."""
+def _adapt_weight(
+    w_tr: float, step: np.ndarray, last: np.ndarray | None, model_error: float, settings: Settings
+) -> float:
+    """One update of the trust-region weight (``Settings.adapt_w_tr``).
+
+    ``model_error`` is the dynamics defect after the step that the virtual
+    control does not account for, over the step (both scaled, infinity norms):
+    the relative error of the linearization over that step. Above
+    ``tr_model_error`` the step went beyond where the linearization holds:
+    stiffen. A step that reverses the previous one means the iterates
+    oscillate: stiffen. A step that continues the previous one without
+    shrinking much (to less than half), while the linearization is accurate
+    (error below a tenth of ``tr_model_error``), means they crawl at the pace
+    the trust region allows: relax. Anything else: keep.
+    """
+    if model_error > settings.tr_model_error:
+        return min(w_tr * settings.tr_factor, settings.w_tr_max)
     if last is None:
         return w_tr
-    norm = float(np.linalg.norm(step) * np.linalg.norm(last))
-    if norm == 0.0:
+    n_step, n_last = float(np.linalg.norm(step)), float(np.linalg.norm(last))
+    if n_step == 0.0 or n_last == 0.0:
         return w_tr
-    cosine = float(step @ last) / norm
+    cosine = float(step @ last) / (n_step * n_last)
     if cosine < -settings.tr_cosine:
         return min(w_tr * settings.tr_factor, settings.w_tr_max)
-    if cosine > settings.tr_cosine:
+    if cosine > settings.tr_cosine and n_step > 0.5 * n_last and model_error < 0.1 * settings.tr_model_error:
         return max(w_tr / settings.tr_factor, settings.w_tr_min)
     return w_tr
 

@@ -20,6 +20,7 @@ Only parameter values change between iterations and between solves.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,7 +28,7 @@ import cvxpy as cp
 import numpy as np
 
 from ptr.linearize import Model
-from ptr.problem import ConstraintKind, Problem, TimeMode, Variables
+from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
 from ptr.settings import Settings
 from ptr.status import SubproblemStatus, map_cvxpy_status
@@ -50,6 +51,7 @@ class SubproblemSolution:
     tr_term: float
     solver_time: float
     message: str = ""
+    nu: np.ndarray | None = None  # [N, nx] scaled virtual control
 
 
 def _scaled_bounds(
@@ -106,7 +108,15 @@ class Subproblem:
         U = cp.multiply(self.Uh, np.tile(sc.u_scale, (N + 1, 1))) + np.tile(sc.u_center, (N + 1, 1))
         s = sc.s_scale * self.sh + sc.s_center
         p = cp.multiply(self.ph, sc.p_scale) + sc.p_center if n_p else np.zeros(0)
-        self.variables = Variables(X=X, U=U, s=s, p=p, tf=cp.sum(s), c=self.constants, extra=self.extra)
+        self.ref = Guess(
+            X=cp.Parameter((N + 1, nx), name="x_ref"),
+            U=cp.Parameter((N + 1, nu), name="u_ref"),
+            s=cp.Parameter(N, name="s_ref"),
+            p=cp.Parameter(n_p, name="p_ref") if n_p else np.zeros(0),
+        )
+        self.variables = Variables(
+            X=X, U=U, s=s, p=p, tf=cp.sum(s), c=self.constants, extra=self.extra, ref=self.ref
+        )
 
         # Packed scaled interval variables Z[N, nz] and node variables Zn[N+1, nzn].
         p_rows_n = (np.ones((N, 1)) @ cp.reshape(self.ph, (1, n_p), order="C")) if n_p else None
@@ -243,6 +253,12 @@ class Subproblem:
             Gc.value = np.asarray(lin.coeff)
             c0.value = np.asarray(lin.offset)
         self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref)
+        sc = self.scaling
+        self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
+        self.ref.U.value = Uh_ref * sc.u_scale + sc.u_center
+        self.ref.s.value = sh_ref * sc.s_scale + sc.s_center
+        if isinstance(self.ref.p, cp.Parameter):
+            self.ref.p.value = ph_ref * sc.p_scale + sc.p_center
         for name, param in self.constants.items():
             param.value = constants[name]
 
@@ -262,7 +278,11 @@ class Subproblem:
         """Solve with the configured backend; never raises a solver error."""
         opts: dict[str, Any] = dict(self.settings.solver_options)
         try:
-            self.cvx.solve(solver=self.settings.solver.value, **opts)
+            with warnings.catch_warnings():
+                # CVXPY warns about inaccurate solutions; the status map below
+                # reports them (OPTIMAL_INACCURATE) in the log instead.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                self.cvx.solve(solver=self.settings.solver.value, **opts)
             status = map_cvxpy_status(self.cvx.status)
             message = "" if status.usable else f"CVXPY status {self.cvx.status!r}"
         except cp.error.SolverError as err:
@@ -288,4 +308,5 @@ class Subproblem:
             tr_term=float(self.tr_expr.value),
             solver_time=solver_time,
             message=message,
+            nu=np.array(self.nu_vc.value).reshape(self.problem.N, self.problem.nx),
         )

@@ -25,7 +25,7 @@ SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr
 )
 def test_adapt_weight_rule(step, last, w_in, w_out) -> None:
     last = None if last is None else np.asarray(last)
-    assert _adapt_weight(w_in, np.asarray(step), last, SETTINGS) == w_out
+    assert _adapt_weight(w_in, np.asarray(step), last, 0.0, SETTINGS) == w_out
 
 
 def test_fixed_weight_that_oscillates_is_rescued_by_adaptation() -> None:
