@@ -57,12 +57,15 @@ class Settings:
             step exceeds ``tr_model_error`` or when the step reverses the
             previous one (cosine below ``-tr_cosine``: oscillation); divide it
             when the step continues the previous one (cosine above
-            ``tr_cosine``) without shrinking to less than half, with an
-            accurate linearization (crawl). ``w_tr`` is then only the starting
+            ``tr_crawl_cosine``) at about the same length (at least
+            ``tr_crawl_ratio`` of it), with an accurate linearization (a crawl
+            at the pace the trust region allows; a step that shrinks faster is
+            a healthy convergence and is left alone). ``w_tr`` is then only the starting
             weight. Off: plain PTR with a fixed weight.
         w_tr_min, w_tr_max: the range the adapted weight stays in.
         tr_factor: the factor the weight changes by (> 1).
-        tr_cosine: the cosine threshold, in (0, 1).
+        tr_cosine: the reversal cosine threshold, in (0, 1).
+        tr_crawl_cosine, tr_crawl_ratio: the crawl thresholds, in (0, 1).
         tr_model_error: the relative linearization error (the defect after a
             step that the virtual control does not account for, over the step;
             scaled) above which the weight is stiffened.
@@ -87,6 +90,8 @@ class Settings:
     w_tr_max: float = 1e4
     tr_factor: float = 2.0
     tr_cosine: float = 0.5
+    tr_crawl_cosine: float = 0.8
+    tr_crawl_ratio: float = 0.8
     tr_model_error: float = 0.1
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
@@ -112,8 +117,10 @@ class Settings:
             )
         if not (_is_real(self.tr_factor) and self.tr_factor > 1):
             raise ValueError(f"Settings.tr_factor must be a float > 1, got {self.tr_factor!r}")
-        if not (_is_real(self.tr_cosine) and 0 < self.tr_cosine < 1):
-            raise ValueError(f"Settings.tr_cosine must be a float in (0, 1), got {self.tr_cosine!r}")
+        for name in ("tr_cosine", "tr_crawl_cosine", "tr_crawl_ratio"):
+            value = getattr(self, name)
+            if not (_is_real(value) and 0 < value < 1):
+                raise ValueError(f"Settings.{name} must be a float in (0, 1), got {value!r}")
         if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
             raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
         if not isinstance(self.adapt_w_tr, bool):

@@ -264,7 +264,8 @@ def _adapt_weight(
     cosine = float(step @ last) / (n_step * n_last)
     if cosine < -settings.tr_cosine:
         return min(w_tr * settings.tr_factor, settings.w_tr_max)
-    if cosine > settings.tr_cosine and n_step > 0.5 * n_last and model_error < 0.1 * settings.tr_model_error:
+    crawling = cosine > settings.tr_crawl_cosine and n_step > settings.tr_crawl_ratio * n_last
+    if crawling and model_error < 0.1 * settings.tr_model_error:
         return max(w_tr / settings.tr_factor, settings.w_tr_min)
     return w_tr
 

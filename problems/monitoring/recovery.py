@@ -87,7 +87,7 @@ def linear_recovery_energy(law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray) -
     return float(dx0 @ (law.P_e - Phi.T @ law.P_e @ Phi) @ dx0)
 
 
-def recovery_problem(law: RecoveryLaw, N: int = 30, w_time: float = 1.0, w_energy: float = 0.1) -> ptr.Problem:
+def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energy: float = 0.1) -> ptr.Problem:
     """Problem (28) on ``N`` intervals; runtime constants ``dp0`` (= p_m - p_r)
     and ``energy_cap`` (= min(gamma_e, energy of (27)))."""
     uav = law.uav
@@ -143,13 +143,24 @@ def recovery_problem(law: RecoveryLaw, N: int = 30, w_time: float = 1.0, w_energ
         constants={"dp0": np.array([L / 2, 0.0]), "energy_cap": np.array(uav.gamma_max)},
         convex_constraints=constraints,
         convex_cost=cost,
+        # Recoveries fly at a fraction of the envelope (the linear law peaks
+        # near v_max / 2 and a_max / 4 from the border of R_K; optimized ones
+        # cruise slower): scale to those, not to the bounds, so that the trust
+        # region weighs velocity and position steps alike.
         scaling=ptr.Scaling(
-            x_scale=np.array([L, L, uav.v_max, uav.v_max, uav.gamma_max / 2]),
+            x_scale=np.array([L, L, uav.v_max / 5, uav.v_max / 5, uav.gamma_max / 2]),
             x_center=np.array([0.0, 0.0, 0.0, 0.0, uav.gamma_max / 2]),
-            u_scale=np.array([uav.a_max, uav.a_max]),
+            u_scale=np.array([uav.a_max / 10, uav.a_max / 10]),
             u_center=np.zeros(2),
         ),
     )
+
+
+#: PTR settings for sorties. Their costs are normalized to O(1), so a cost
+#: change of 1e-6 is physically nothing (a millisecond of flight); the virtual
+#: control penalty 1e3 is ample for exactness here and kinder to Clarabel than
+#: the core's default 1e4 (which failed numerically on some first iterations).
+SORTIE_SETTINGS = ptr.Settings(verbose=False, w_vc=1e3, tol_cost=1e-6)
 
 
 class RecoveryPlanner:
@@ -158,14 +169,14 @@ class RecoveryPlanner:
     def __init__(
         self,
         law: RecoveryLaw,
-        N: int = 30,
+        N: int = 20,
         w_time: float = 1.0,
         w_energy: float = 0.1,
         settings: ptr.Settings | None = None,
     ) -> None:
         self.law = law
         self.problem = recovery_problem(law, N, w_time, w_energy)
-        self.solver = ptr.Solver(self.problem, settings or ptr.Settings(verbose=False))
+        self.solver = ptr.Solver(self.problem, settings or SORTIE_SETTINGS)
 
     def plan(self, p_m: np.ndarray, p_r: np.ndarray, t_r: float, gamma: float) -> RecoveryPlan:
         """Recovery from target ``p_m`` to the rendezvous ``p_r`` at ``t_r`` within ``gamma``.

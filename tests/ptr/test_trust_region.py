@@ -9,6 +9,7 @@ import ptr
 from ptr.solver import _adapt_weight
 
 SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr_cosine=0.5)
+# crawl: cosine > 0.8 and length ratio > 0.8 (the defaults)
 
 
 @pytest.mark.parametrize(
@@ -16,7 +17,8 @@ SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr
     [
         ([1.0, 0.0], None, 1.0, 1.0),  # first step: nothing to compare with
         ([-1.0, 0.1], [1.0, 0.0], 1.0, 2.0),  # reversal: oscillation, stiffen
-        ([1.0, 0.1], [1.0, 0.0], 1.0, 0.5),  # continuation: crawl, relax
+        ([1.0, 0.1], [1.0, 0.0], 1.0, 0.5),  # continuation at the same length: crawl, relax
+        ([0.5, 0.05], [1.0, 0.0], 1.0, 1.0),  # continuation, halving: healthy convergence, keep
         ([0.0, 1.0], [1.0, 0.0], 1.0, 1.0),  # orthogonal: keep
         ([-1.0, 0.0], [1.0, 0.0], 4.0, 4.0),  # clamped above
         ([1.0, 0.0], [1.0, 0.0], 0.25, 0.25),  # clamped below
@@ -26,6 +28,13 @@ SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr
 def test_adapt_weight_rule(step, last, w_in, w_out) -> None:
     last = None if last is None else np.asarray(last)
     assert _adapt_weight(w_in, np.asarray(step), last, 0.0, SETTINGS) == w_out
+
+
+def test_inaccurate_linearization_stiffens_and_blocks_relaxing() -> None:
+    step, last = np.array([1.0, 0.1]), np.array([1.0, 0.0])
+    assert _adapt_weight(1.0, step, last, 0.2, SETTINGS) == 2.0  # error above tr_model_error = 0.1
+    assert _adapt_weight(1.0, step, last, 0.05, SETTINGS) == 1.0  # accurate, but not enough to relax
+    assert _adapt_weight(1.0, step, None, 0.2, SETTINGS) == 2.0  # even on the first step
 
 
 def test_fixed_weight_that_oscillates_is_rescued_by_adaptation() -> None:
