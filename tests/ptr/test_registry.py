@@ -29,7 +29,7 @@ def test_every_registered_name_builds_a_problem() -> None:
         problem = ptr.get(name)()
         assert isinstance(problem, ptr.Problem)
         assert problem.name == name
-        assert registry.recommended_settings(name) == {}  # the defaults solve every toy
+        ptr.Settings(**registry.recommended_settings(name))  # valid settings
 
 
 def test_recommended_settings_round_trip() -> None:

@@ -1,0 +1,113 @@
+"""UAV recovery: the linear law (27) and the optimized recovery (28)."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import ptr
+from problems.monitoring.recovery import RecoveryPlanner, linear_recovery, linear_recovery_energy
+from ptr.propagate import propagate
+
+GAMMA = 6000.0
+P_M = np.array([3000.0, 2000.0])
+
+
+def border_point(law, direction, gamma=GAMMA, frac=0.999):
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
+    return P_M + frac * r * d
+
+
+@pytest.fixture(scope="module")
+def planner(law):
+    return RecoveryPlanner(law)
+
+
+def test_linear_law_closed_form_matches_integration(law) -> None:
+    p_r = border_point(law, [0.3, -1.0])
+    traj = linear_recovery(law, P_M, p_r, t_r=1000.0, n=11)
+    assert traj.t[0] == pytest.approx(1000.0 - law.T_rec) and traj.t[-1] == pytest.approx(1000.0)
+    np.testing.assert_allclose(traj.X[0], [*P_M, 0, 0], atol=1e-9)
+    xs = np.concatenate([p_r, [0, 0]])
+
+    def rhs(t, z):
+        u = law.K @ (z[:4] - xs)
+        return np.concatenate([z[2:4], u, [law.uav.c2 * z[2:4] @ z[2:4] + law.uav.c1 * u @ u]])
+
+    sol = solve_ivp(rhs, (traj.t[0], traj.t[-1]), np.concatenate([traj.X[0], [0.0]]), t_eval=traj.t,
+                    rtol=1e-11, atol=1e-9)
+    np.testing.assert_allclose(sol.y[:4].T, traj.X, atol=1e-6)
+    np.testing.assert_allclose(sol.y[4], traj.E, rtol=1e-7, atol=1e-6)
+    assert linear_recovery_energy(law, P_M, p_r) == pytest.approx(traj.E[-1], rel=1e-9)
+
+
+@pytest.mark.parametrize(("direction", "frac"), [([1.0, 0.0], 0.999), ([-0.4, 0.9], 0.999), ([0.7, 0.7], 0.5)])
+def test_optimized_recovery_is_never_worse_and_really_flies(law, planner, direction, frac) -> None:
+    uav = law.uav
+    p_r = border_point(law, direction, frac=frac)
+    t_r = 5000.0
+    plan = planner.plan(P_M, p_r, t_r, GAMMA)
+    assert plan.optimized, plan.message
+    e_lin = float(plan.linear.E[-1])
+    # Never worse than (27): departs no earlier, spends no more, within the budget.
+    assert plan.t_e >= t_r - law.T_rec - 1e-9
+    assert plan.energy <= min(e_lin, GAMMA) * (1 + 1e-9)
+    assert plan.t_r - plan.t_e < 0.95 * law.T_rec  # and really better here
+    traj = plan.trajectory
+    np.testing.assert_allclose(traj.X[0], [*P_M, 0, 0], atol=1e-6)
+    assert traj.t[-1] == pytest.approx(t_r)
+    # Independent re-integration of the returned inputs (FOH), energy included.
+    X5 = np.column_stack([traj.X, traj.E])
+    f = planner.problem.dynamics
+    prop = propagate(f, traj.t, X5, traj.U, np.zeros(0))
+    scale = np.array([1000.0, 1000.0, uav.v_max, uav.v_max, GAMMA])
+    assert np.max(np.abs(prop.error) / scale) <= 1e-6
+    end = prop.X[-1]
+    assert law.V_c(end[:4] - np.concatenate([p_r, [0, 0]])) <= uav.epsilon * (1 + 1e-5)
+    assert end[4] <= min(e_lin, GAMMA) * (1 + 1e-6)
+    # The envelope at the nodes, and for the speed densely between them too
+    # (the acceleration is linear between nodes, so its bound at nodes suffices).
+    assert np.all(np.linalg.norm(traj.U, axis=1) <= uav.a_max * (1 + 1e-7))
+    fine = _dense_speed(f, traj, 20)
+    assert fine.max() <= uav.v_max * (1 + 1e-6)
+
+
+def _dense_speed(f, traj, per_interval: int) -> np.ndarray:
+    f_j = jax.jit(lambda x, u: f(x, u, np.zeros(0), {}))
+    speeds = []
+    for k in range(len(traj.t) - 1):
+        t0, t1 = traj.t[k], traj.t[k + 1]
+
+        def rhs(t, x, k=k, t0=t0, t1=t1):
+            tau = (t - t0) / (t1 - t0)
+            return np.asarray(f_j(x, (1 - tau) * traj.U[k] + tau * traj.U[k + 1]))
+
+        x0 = np.concatenate([traj.X[k], [traj.E[k]]])
+        sol = solve_ivp(rhs, (t0, t1), x0, t_eval=np.linspace(t0, t1, per_interval), rtol=1e-10, atol=1e-9)
+        speeds.append(np.linalg.norm(sol.y[2:4], axis=0))
+    return np.concatenate(speeds)
+
+
+def test_every_sortie_shares_one_compiled_solver(law, planner) -> None:
+    model, cvx = planner.solver._model, planner.solver.subproblem.cvx
+    for direction in ([1.0, 0.0], [0.0, -1.0]):
+        planner.plan(P_M, border_point(law, direction, frac=0.6), 100.0, GAMMA)
+    assert planner.solver._model is model and planner.solver.subproblem.cvx is cvx
+    assert isinstance(model, jax.stages.Compiled)  # AOT-compiled: a new shape could not even be traced
+
+
+def test_falls_back_to_the_linear_law_when_ptr_does_not_converge(law) -> None:
+    planner = RecoveryPlanner(law, settings=ptr.Settings(verbose=False, max_iterations=2))
+    plan = planner.plan(P_M, border_point(law, [1.0, 0.0]), 1000.0, GAMMA)
+    assert not plan.optimized
+    assert "linear law (27)" in plan.message
+    assert plan.trajectory is plan.linear
+    assert plan.t_e == pytest.approx(1000.0 - law.T_rec)
+
+
+def test_rendezvous_outside_R_K_is_refused(law, planner) -> None:
+    with pytest.raises(ValueError, match="outside R_K"):
+        planner.plan(P_M, border_point(law, [1.0, 0.0], frac=1.05), 1000.0, GAMMA)
