@@ -50,8 +50,8 @@ def test_set_membership(law) -> None:
     p_m = np.array([100.0, -50.0])
     gamma = 2000.0
     r_e = np.sqrt(gamma / law.P_e[0, 0])  # R_e is a disk too (isotropic UAV)
-    assert law.in_R_K(p_m, gamma, p_m + [0.99 * r_e, 0.0])
-    assert not law.in_R_K(p_m, gamma, p_m + [1.01 * r_e, 0.0])
+    assert law.in_R_K(p_m, gamma, p_m + np.array([0.99 * r_e, 0.0]))
+    assert not law.in_R_K(p_m, gamma, p_m + np.array([1.01 * r_e, 0.0]))
     ring = law.R_e(p_m, gamma).boundary(50)
     assert np.allclose(np.linalg.norm(ring - p_m, axis=1), r_e)
 
