@@ -109,9 +109,15 @@ def launch_problem(
             v.p[0] + v.tf <= v.c["t_hi"],
         ]
 
+    # Curvature of the energy about the reference, as a trust-region metric: it
+    # vanishes at the reference, so any positive weight leaves the solution
+    # unchanged; with w_e^l = 0 the energy still shapes the problem through its
+    # budget, so the recovery's exchange rate (0.1 s per unit of energy) is used.
+    w_curv = w_energy if w_energy > 0 else 0.1 * w_time
+
     def cost(v):
         dt = T_rec / N
-        curvature = w_energy * dt * (
+        curvature = w_curv * dt * (
             uav.c2 * cp.sum_squares(v.X[:, 2:4] - v.ref.X[:, 2:4]) + uav.c1 * cp.sum_squares(v.U - v.ref.U)
         )
         return (w_time * (v.p[0] + v.tf) + w_energy * v.X[N, 4] + curvature) / cost_scale

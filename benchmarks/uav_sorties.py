@@ -1,0 +1,139 @@
+"""UAV recovery (28) and launch (29) sorties with the case-study parameters.
+
+    python -m benchmarks.uav_sorties [--repeats 5] [--sweep 24] [--out benchmarks/results/uav_sorties.json]
+
+* recovery from the border of R_K(p_m, gamma_max): T_rec vs the optimized
+  recovery time, the linear law's energy vs the optimized one, iterations,
+  warm solve time (median of ``--repeats``, after JIT and CVXPY compilation);
+* a sweep of ``--sweep`` rendezvous points (half on the border of R_K, half
+  inside): how often PTR converges (else the plan uses the linear law), and
+  the iterations and times;
+* a launch from a UGV on a straight line at 10 m/s, with the case study's
+  weights (w_e^l = 0) and with w_e^l = 0.01.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from problems.monitoring.launch import LaunchPlanner
+from problems.monitoring.reachable import recovery_law
+from problems.monitoring.recovery import RecoveryPlanner
+from problems.monitoring.uav import case_study_uav
+
+
+def border(law, p_m, gamma, d, frac=1.0 - 1e-6):
+    d = np.asarray(d, float) / np.linalg.norm(d)
+    r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
+    return p_m + frac * r * d
+
+
+def bench_recovery(repeats: int, sweep: int) -> dict:
+    uav = case_study_uav()
+    t0 = time.perf_counter()
+    law = recovery_law(uav)
+    t_sdp = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    planner = RecoveryPlanner(law)
+    t_build = time.perf_counter() - t0
+    p_m, gamma = np.array([3000.0, 2000.0]), uav.gamma_max
+    p_r = border(law, p_m, gamma, [1.0, 0.35])
+    planner.plan(p_m, p_r, 5000.0, gamma)  # the first solve, not timed
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        plan = planner.plan(p_m, p_r, 5000.0, gamma)
+        times.append(time.perf_counter() - t0)
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(sweep):
+        d = rng.normal(size=2)
+        frac = 1.0 - 1e-6 if i % 2 == 0 else rng.uniform(0.05, 0.95)
+        t0 = time.perf_counter()
+        pl = planner.plan(p_m, border(law, p_m, gamma, d, frac), 5000.0, gamma)
+        rows.append({"frac": frac, "optimized": pl.optimized, "iterations": pl.iterations,
+                     "seconds": time.perf_counter() - t0, "T": pl.t_r - pl.t_e, "energy": pl.energy,
+                     "energy_linear": float(pl.linear.E[-1])})
+    opt = [r for r in rows if r["optimized"]]
+    return {
+        "sdp_s": t_sdp,
+        "build_s": t_build,
+        "border": {
+            "T_rec": law.T_rec,
+            "T_optimized": plan.t_r - plan.t_e,
+            "energy_linear": float(plan.linear.E[-1]),
+            "energy_optimized": plan.energy,
+            "optimized": plan.optimized,
+            "iterations": plan.iterations,
+            "warm_solve_s": statistics.median(times),
+        },
+        "sweep": {
+            "count": sweep,
+            "converged": len(opt),
+            "iterations_median": statistics.median([r["iterations"] for r in opt]) if opt else None,
+            "iterations_max": max(r["iterations"] for r in opt) if opt else None,
+            "seconds_median": statistics.median([r["seconds"] for r in rows]),
+            "seconds_max": max(r["seconds"] for r in rows),
+            "rows": rows,
+        },
+    }
+
+
+def bench_launch(repeats: int) -> list[dict]:
+    uav = case_study_uav()
+    tt = np.linspace(0.0, 4000.0, 200)
+    P = np.column_stack([10.0 * tt, 0 * tt])
+    V = np.column_stack([np.full_like(tt, 10.0), 0 * tt])
+    out = []
+    for w_e in (0.0, 0.01):
+        t0 = time.perf_counter()
+        planner = LaunchPlanner(uav, horizon=4000.0, w_energy=w_e)
+        t_build = time.perf_counter() - t0
+        planner.plan(np.array([5000.0, 800.0]), tt, P, V, 100.0, 1500.0, uav.gamma_max)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            plan = planner.plan(np.array([5000.0, 800.0]), tt, P, V, 100.0, 1500.0, uav.gamma_max)
+            times.append(time.perf_counter() - t0)
+        out.append({"w_energy": w_e, "build_s": t_build, "converged": plan.converged, "iterations": plan.iterations,
+                    "t_l": plan.t_l, "t_b": plan.t_b, "energy": plan.energy,
+                    "warm_solve_s": statistics.median(times)})
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sweep", type=int, default=24)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/uav_sorties.json"))
+    args = parser.parse_args()
+    rec = bench_recovery(args.repeats, args.sweep)
+    lau = bench_launch(args.repeats)
+    b = rec["border"]
+    print(f"reachable-set SDP {1e3 * rec['sdp_s']:.0f} ms; recovery solver build (JIT + CVXPY) {rec['build_s']:.2f} s")
+    print(f"recovery from the border of R_K: T_rec {b['T_rec']:.1f} s -> {b['T_optimized']:.1f} s; "
+          f"energy {b['energy_linear']:.0f} -> {b['energy_optimized']:.0f}; optimized {b['optimized']}, "
+          f"{b['iterations']} iterations, warm {1e3 * b['warm_solve_s']:.0f} ms")
+    s = rec["sweep"]
+    print(f"recovery sweep: {s['converged']}/{s['count']} converged; iterations median {s['iterations_median']}, "
+          f"max {s['iterations_max']}; time median {1e3 * s['seconds_median']:.0f} ms, max "
+          f"{1e3 * s['seconds_max']:.0f} ms")
+    for r in lau:
+        print(f"launch (w_e^l = {r['w_energy']:g}): converged {r['converged']}, {r['iterations']} iterations, "
+              f"t_l {r['t_l']:.1f} s, t_b {r['t_b']:.1f} s, energy {r['energy']:.0f}, "
+              f"warm {1e3 * r['warm_solve_s']:.0f} ms (build {r['build_s']:.2f} s)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"recovery": rec, "launch": lau}, indent=1))
+    tmp.replace(args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
