@@ -76,7 +76,7 @@ class Settings:
     """
 
     max_iterations: int = 100
-    w_tr: float = 1e-2
+    w_tr: float = 3e-3
     w_vc: float = 1e4
     w_vb: float = 1e4
     tol_step: float = 1e-4

@@ -87,6 +87,10 @@ def linear_recovery_energy(law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray) -
     return float(dx0 @ (law.P_e - Phi.T @ law.P_e @ Phi) @ dx0)
 
 
+#: Relative margin on the rendezvous level epsilon of (28e) in the plan.
+TERMINAL_MARGIN = 1e-3
+
+
 def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energy: float = 0.1) -> ptr.Problem:
     """Problem (28) on ``N`` intervals; runtime constants ``dp0`` (= p_m - p_r)
     and ``energy_cap`` (= min(gamma_e, energy of (27)))."""
@@ -126,7 +130,9 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
             X[0, 2:5] == 0,
             cp.norm(X[:, 2:4], 2, axis=1) <= uav.v_max,
             cp.norm(U, 2, axis=1) <= uav.a_max,
-            cp.quad_form(X[N, 0:4], cp.psd_wrap(law.P_c)) <= uav.epsilon,
+            # A small margin below epsilon, so that the flown trajectory (not only
+            # the plan's last node) meets the rendezvous condition.
+            cp.quad_form(X[N, 0:4], cp.psd_wrap(law.P_c)) <= (1.0 - TERMINAL_MARGIN) * uav.epsilon,
             X[N, 4] <= v.c["energy_cap"],
             X[:, 4] >= 0,  # energy spent never decreases from 0 (keeps early linearized steps physical)
         ]
@@ -160,8 +166,9 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
 #: change of 1e-6 is physically nothing (a millisecond of flight); the virtual
 #: control penalty 1e3 is ample for exactness here and kinder to Clarabel than
 #: the core's default 1e4 (which failed numerically on some first iterations);
-#: 20 RK4 substeps keep the energy state within 1e-6 of a tight re-integration.
-SORTIE_SETTINGS = ptr.Settings(verbose=False, w_vc=1e3, tol_cost=1e-6, rk4_substeps=20)
+#: 20 RK4 substeps and a per-interval defect below 1e-7 (0.1 mm, 0.5 mm/s) keep a
+#: single-shooting re-integration of a whole sortie within 1e-6 of its scales.
+SORTIE_SETTINGS = ptr.Settings(verbose=False, w_vc=1e3, tol_cost=1e-6, tol_defect=1e-7, rk4_substeps=20)
 
 
 class RecoveryPlanner:
