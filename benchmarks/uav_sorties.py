@@ -9,7 +9,8 @@
   inside): how often PTR converges (else the plan uses the linear law), and
   the iterations and times;
 * a launch from a UGV on a straight line at 10 m/s, with the case study's
-  weights (w_e^l = 0) and with w_e^l = 0.01.
+  weights (w_e^l = 0) and with w_e^l = 0.01, and a sweep of ``--sweep``
+  launches toward targets ahead of it.
 """
 
 from __future__ import annotations
@@ -107,6 +108,36 @@ def bench_launch(repeats: int) -> list[dict]:
     return out
 
 
+def launch_sweep(count: int) -> dict:
+    """Launches toward targets ahead of a UGV on a straight line: the target
+    0.5-5 km ahead of the UGV's position at t_lo and within 1.5 km of its path,
+    windows of 10-25 minutes, return budgets of 2000-6000."""
+    uav = case_study_uav()
+    tt = np.linspace(0.0, 4000.0, 200)
+    P = np.column_stack([10.0 * tt, 0 * tt])
+    V = np.column_stack([np.full_like(tt, 10.0), 0 * tt])
+    planner = LaunchPlanner(uav, horizon=4000.0)
+    rng = np.random.default_rng(3)
+    rows = []
+    for _ in range(count):
+        t_lo = rng.uniform(0, 2000)
+        t_hi = t_lo + rng.uniform(600, 1500)
+        p_m = np.array([10 * t_lo + rng.uniform(500, 5000), rng.uniform(-1500, 1500)])
+        gamma = rng.uniform(2000, 6000)
+        t0 = time.perf_counter()
+        plan = planner.plan(p_m, tt, P, V, t_lo, t_hi, gamma)
+        rows.append({"p_m": p_m.tolist(), "t_lo": t_lo, "t_hi": t_hi, "gamma": gamma, "converged": plan.converged,
+                     "iterations": plan.iterations, "seconds": time.perf_counter() - t0, "t_b": plan.t_b})
+    conv = [r for r in rows if r["converged"]]
+    return {
+        "count": count,
+        "converged": len(conv),
+        "iterations_median": statistics.median([r["iterations"] for r in conv]) if conv else None,
+        "seconds_median": statistics.median([r["seconds"] for r in rows]),
+        "rows": rows,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
@@ -115,6 +146,7 @@ def main() -> None:
     args = parser.parse_args()
     rec = bench_recovery(args.repeats, args.sweep)
     lau = bench_launch(args.repeats)
+    lsw = launch_sweep(args.sweep)
     b = rec["border"]
     print(f"reachable-set SDP {1e3 * rec['sdp_s']:.0f} ms; recovery solver build (JIT + CVXPY) {rec['build_s']:.2f} s")
     print(f"recovery from the border of R_K: T_rec {b['T_rec']:.1f} s -> {b['T_optimized']:.1f} s; "
@@ -128,9 +160,11 @@ def main() -> None:
         print(f"launch (w_e^l = {r['w_energy']:g}): converged {r['converged']}, {r['iterations']} iterations, "
               f"t_l {r['t_l']:.1f} s, t_b {r['t_b']:.1f} s, energy {r['energy']:.0f}, "
               f"warm {1e3 * r['warm_solve_s']:.0f} ms (build {r['build_s']:.2f} s)")
+    print(f"launch sweep: {lsw['converged']}/{lsw['count']} converged; iterations median "
+          f"{lsw['iterations_median']}; time median {1e3 * lsw['seconds_median']:.0f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"recovery": rec, "launch": lau}, indent=1))
+    tmp.write_text(json.dumps({"recovery": rec, "launch": lau, "launch_sweep": lsw}, indent=1))
     tmp.replace(args.out)
     print(f"wrote {args.out}")
 

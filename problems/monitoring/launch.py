@@ -110,10 +110,12 @@ def launch_problem(
         ]
 
     # Curvature of the energy about the reference, as a trust-region metric: it
-    # vanishes at the reference, so any positive weight leaves the solution
-    # unchanged; with w_e^l = 0 the energy still shapes the problem through its
-    # budget, so the recovery's exchange rate (0.1 s per unit of energy) is used.
-    w_curv = w_energy if w_energy > 0 else 0.1 * w_time
+    # vanishes at the reference, so its weight changes the steps, not the
+    # solution. With w_e^l = 0 the energy still shapes the problem through its
+    # budget, whose multiplier is of the order of 0.01 s of arrival time per
+    # unit of energy here; too small a weight (1e-3) leaves the iterates
+    # wandering along the budget's boundary, too large (0.1) makes them crawl.
+    w_curv = max(w_energy, 0.01 * w_time)
 
     def cost(v):
         dt = T_rec / N

@@ -42,9 +42,9 @@ def test_guess_is_a_dynamically_consistent_flight(uav) -> None:
     np.testing.assert_allclose(g.X[-1, :4], 0.0, atol=1e-9)
 
 
-def test_launch_converges_and_meets_its_constraints(uav) -> None:
-    """With a small energy weight (w_e^l = 0.01); see the note on w_e^l = 0 in the issue."""
-    planner = LaunchPlanner(uav, horizon=HORIZON, w_energy=0.01)
+@pytest.mark.parametrize("w_energy", [0.0, 0.01])  # 0: the case study's weight
+def test_launch_converges_and_meets_its_constraints(uav, w_energy) -> None:
+    planner = LaunchPlanner(uav, horizon=HORIZON, w_energy=w_energy)
     t_lo, t_hi, gamma = 100.0, 1500.0, 6000.0
     plan = planner.plan(P_M, TRACK_T, TRACK_P, TRACK_V, t_lo, t_hi, gamma)
     assert plan.converged, plan.message
