@@ -1,0 +1,254 @@
+"""The UGV problem (26): kinematic bicycle, obstacles, rendezvous windows.
+
+    x_g = (p_x, p_y, theta, v),  u_g = (a, delta)
+    p_x' = v cos(theta), p_y' = v sin(theta), theta' = v tan(delta) / L, v' = a   (18)
+    0 <= v <= v_max, |a| <= a_max, |delta| <= delta_max                          (19)
+    outside every obstacle ellipse (6): linearized every PTR iteration
+    per cluster, window nodes k1..k2:  sum s_k >= T_min and, for every target j
+    of the cluster and every window node k,
+        (p_k - p_m^j)^T P_c,pp (p_k - p_m^j) <= 1,
+        (p_k - p_m^j)^T P_e,pp (p_k - p_m^j) <= gamma_e^(j) <= gamma_max     (25)
+    cost (26a): w_t sum s_k + w_u sum u_k^T u_k + w_gamma sum gamma_e^(j) / gamma_max
+    (the extra variable ``gamma`` of the problem is gamma_e / gamma_max)
+
+The rendezvous constraints are convex in (p_k, gamma) and are passed to the
+subproblem as such (vectorized over all window nodes and targets). The cost is
+divided by the guess's duration so that it is O(1); that does not move the
+optimum. This module enforces the constraints at the nodes (the paper's
+(24)-(25)); the between-node enforcement the mission issue asks for is not
+built yet.
+
+Status: WORK IN PROGRESS. The problem builds (DPP, compiled once) and its
+guess is checked, but PTR does not converge on the reference scenario yet: it
+crawls (steps ~2e-3, cost still falling after 200 iterations) because steering
+acts on position through minutes-long intervals, so the linearization is only
+accurate for very short steps. Nothing in the mission uses it yet.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import cvxpy as cp
+import jax.numpy as jnp
+import numpy as np
+
+import ptr
+from problems.monitoring.reachable import RecoveryLaw
+from problems.monitoring.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class WindowLayout:
+    """Window nodes ``(k1, k2)`` per cluster, and the rendezvous point the
+    guess uses for each (the most central point of the cluster's R_K sets)."""
+
+    windows: tuple[tuple[int, int], ...]
+    rendezvous: np.ndarray
+
+
+def rendezvous_points(scenario: Scenario, law: RecoveryLaw) -> np.ndarray:
+    """Per cluster, the point minimizing the largest normalized level of its
+    targets' R_c and R_e(gamma_max) sets (inside all of them when that level <= 1)."""
+    L = scenario.uav.v_max / scenario.uav.alpha
+    Pc = law.P_c[:2, :2] * L**2
+    Pe = law.P_e[:2, :2] * L**2 / scenario.uav.gamma_max
+    out = []
+    for c in scenario.clusters:
+        centre = c.targets.mean(axis=0)
+        z, t = cp.Variable(2), cp.Variable()
+        cons = []
+        for q in (c.targets - centre) / L:
+            cons += [cp.quad_form(z - q, Pc) <= t, cp.quad_form(z - q, Pe) <= t]
+        cp.Problem(cp.Minimize(t), cons).solve(solver=cp.CLARABEL)
+        out.append(centre + L * z.value)
+    return np.array(out)
+
+
+def _polyline(scenario: Scenario, points: np.ndarray) -> np.ndarray:
+    """Push every waypoint out of the obstacles, and add a detour point where a
+    straight leg crosses one (one pass per obstacle; enough for convex ellipses
+    that do not overlap)."""
+    def outside(p: np.ndarray, margin: float = 1.15) -> np.ndarray:
+        for ob in scenario.obstacles:
+            lvl = ob.level(p)
+            if lvl < margin**2:
+                p = ob.center + (p - ob.center) * margin / math.sqrt(max(lvl, 1e-12))
+        return p
+
+    path = [points[0]]
+    for a, b in itertools.pairwise(points):
+        for ob in scenario.obstacles:
+            s = np.linspace(0.0, 1.0, 200)[:, None]
+            seg = a + s * (b - a)
+            lvl = ob.level(seg)
+            if lvl.min() < 1.0:
+                mid = seg[int(np.argmin(lvl))]
+                # Go round on the side of the segment's closest point.
+                d = mid - ob.center
+                if np.linalg.norm(d) < 1e-6:
+                    d = np.array([-(b - a)[1], (b - a)[0]])
+                detour = ob.center + d / np.linalg.norm(d) * 1.3 * float(np.max(ob.semi_axes))
+                path.append(outside(detour))
+        path.append(b)
+    return np.array(path)
+
+
+def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
+    """Windows from the scenario, or spread along the guess path by arc length."""
+    rv = rendezvous_points(scenario, law)
+    if scenario.clusters[0].window is not None:
+        return WindowLayout(tuple(c.window for c in scenario.clusters), rv)
+    N, W = scenario.N, scenario.window_nodes
+    pts = np.vstack([scenario.ugv_start[:2], rv, scenario.ugv_final[:2]])
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    frac = cum[1:-1] / cum[-1]
+    windows, last = [], -1
+    for i, f in enumerate(frac):
+        k1 = round(f * N - (W - 1) / 2)
+        k1 = max(k1, last + 1, 1)
+        k1 = min(k1, N - 1 - (W - 1) - (len(frac) - 1 - i) * W)
+        windows.append((k1, k1 + W - 1))
+        last = k1 + W - 1
+    return WindowLayout(tuple(windows), rv)
+
+
+def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> ptr.Guess:
+    """A guess from the scenario alone: a polyline start -> each cluster's
+    rendezvous point -> final, around the obstacles; window nodes parked on the
+    rendezvous point for T_min; elsewhere nodes spread by arc length at
+    ``cruise * v_max``."""
+    N = scenario.N
+    v_c = cruise * scenario.ugv_v_max
+    X = np.zeros((N + 1, 4))
+    s = np.zeros(N)
+    anchors = [(0, scenario.ugv_start[:2])]
+    for (k1, k2), p in zip(layout.windows, layout.rendezvous, strict=True):
+        anchors += [(k1, p), (k2, p)]
+    anchors.append((N, scenario.ugv_final[:2]))
+    for (ka, pa), (kb, pb) in itertools.pairwise(anchors):
+        if kb == ka:
+            continue
+        leg = _polyline(scenario, np.array([pa, pb]))
+        seg_len = np.linalg.norm(np.diff(leg, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        total = cum[-1]
+        for k in range(ka, kb + 1):
+            f = (k - ka) / (kb - ka)
+            d = f * total
+            i = min(int(np.searchsorted(cum, d, side="right")) - 1, len(seg_len) - 1)
+            t = (d - cum[i]) / seg_len[i] if seg_len[i] > 0 else 0.0
+            X[k, :2] = leg[i] + t * (leg[i + 1] - leg[i])
+        if total < 1e-6:  # a window: parked
+            s[ka:kb] = scenario.T_min / (kb - ka) * 1.05
+        else:
+            s[ka:kb] = total / (kb - ka) / v_c
+    # Heading along the path; parked (window) nodes keep the heading they arrived with.
+    heading = np.empty(N + 1)
+    current = float(scenario.ugv_start[2])
+    for k in range(N + 1):
+        d = X[min(k + 1, N), :2] - X[max(k - 1, 0), :2]
+        if np.linalg.norm(d) > 1e-6:
+            current = math.atan2(d[1], d[0])
+        heading[k] = current
+    X[:, 2] = np.unwrap(heading)
+    X[0, 2], X[-1, 2] = scenario.ugv_start[2], scenario.ugv_final[2]
+    moving = np.concatenate([[0.0], np.linalg.norm(np.diff(X[:, :2], axis=0), axis=1) / s])
+    X[:, 3] = np.clip(moving, 0.0, scenario.ugv_v_max)
+    X[0, 3], X[-1, 3] = scenario.ugv_start[3], scenario.ugv_final[3]
+    return ptr.Guess(X=X, U=np.zeros((N + 1, 2)), s=s, p=np.zeros(0))
+
+
+def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | None = None) -> ptr.Problem:
+    """Problem (26) for ``scenario`` (node-wise constraints (24)-(25))."""
+    layout = layout or window_layout(scenario, law)
+    N, L_wb = scenario.N, scenario.ugv_wheelbase
+    guess = ugv_guess(scenario, layout)
+    T_ref = float(np.sum(guess.s))
+    gamma_max = scenario.uav.gamma_max
+    n_targets = sum(len(c.target_ids) for c in scenario.clusters)
+    # Rows of the rendezvous constraints: (window node, target) pairs.
+    node_rows, target_rows, target_pos = [], [], []
+    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
+        for j, q in zip(c.target_ids, c.targets, strict=True):
+            for k in range(k1, k2 + 1):
+                node_rows.append(k)
+                target_rows.append(j)
+                target_pos.append(q)
+    node_rows = np.array(node_rows)
+    target_rows = np.array(target_rows)
+    target_pos = np.array(target_pos)
+    Lc = np.linalg.cholesky(law.P_c[:2, :2])  # P = Lc Lc^T
+    # gamma is carried normalized, g = gamma / gamma_max in [0, 1], so every
+    # number in these constraints is O(1).
+    Le = np.linalg.cholesky(law.P_e[:2, :2] / gamma_max)
+
+    def dynamics(x, u, p, c):
+        return jnp.array([
+            x[3] * jnp.cos(x[2]),
+            x[3] * jnp.sin(x[2]),
+            x[3] * jnp.tan(u[1]) / L_wb,
+            u[0],
+        ])
+
+    def keep_out(ob):
+        cth, sth = math.cos(ob.angle), math.sin(ob.angle)
+        a, b = ob.semi_axes
+        cx, cy = ob.center
+
+        def fn(x, u, p, c):
+            dx, dy = x[0] - cx, x[1] - cy
+            lx = (cth * dx + sth * dy) / a
+            ly = (-sth * dx + cth * dy) / b
+            return 1.0 - (lx**2 + ly**2)
+
+        return fn
+
+    def constraints(v):
+        gamma = v.extra["gamma"]
+        D = v.X[node_rows, 0:2] - target_pos
+        cons = [
+            cp.sum(cp.square(D @ Lc), axis=1) <= 1.0,
+            cp.sum(cp.square(D @ Le), axis=1) <= gamma[target_rows],
+            gamma <= 1.0,
+            gamma >= 0,
+        ]
+        for k1, k2 in layout.windows:
+            cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
+        return cons
+
+    def cost(v):
+        return (
+            scenario.w_time * v.tf
+            + scenario.w_input * cp.sum_squares(v.U)
+            + scenario.w_gamma * cp.sum(v.extra["gamma"])
+        ) / T_ref
+
+    s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
+    return ptr.Problem(
+        name="ugv",
+        nx=4,
+        nu=2,
+        N=N,
+        dynamics=dynamics,
+        guess=lambda c: guess,
+        time_mode=ptr.TimeMode.FREE_PER_INTERVAL,
+        s_bounds=(1.0, s_max),
+        x_bounds=(np.array([-np.inf, -np.inf, -np.inf, 0.0]), np.array([np.inf, np.inf, np.inf, scenario.ugv_v_max])),
+        u_bounds=(
+            np.array([-scenario.ugv_a_max, -scenario.ugv_steer_max]),
+            np.array([scenario.ugv_a_max, scenario.ugv_steer_max]),
+        ),
+        initial_state=scenario.ugv_start,
+        final_state=scenario.ugv_final,
+        convex_cost=cost,
+        convex_constraints=constraints,
+        nonconvex_constraints=tuple(
+            ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob)) for i, ob in enumerate(scenario.obstacles)
+        ),
+        extra_variables={"gamma": (n_targets,)},
+        time_offset=scenario.T0,
+        scaling=ptr.Scaling(s_scale=s_max / 2, s_center=s_max / 2),
+    )

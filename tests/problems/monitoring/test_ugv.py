@@ -1,0 +1,58 @@
+"""The UGV problem (26), work in progress: its window layout, guess and build
+are checked here; its convergence is not claimed (see the module docstring)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptr
+from problems.monitoring.scenario import load_scenario
+from problems.monitoring.uav import CASE_STUDY
+from problems.monitoring.ugv import rendezvous_points, ugv_guess, ugv_problem, window_layout
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(CASE_STUDY)
+
+
+def test_rendezvous_points_lie_in_every_targets_R_K(scenario, law) -> None:
+    points = rendezvous_points(scenario, law)
+    for c, p in zip(scenario.clusters, points, strict=True):
+        for q in c.targets:
+            assert law.in_R_K(q, scenario.uav.gamma_max, p)
+
+
+def test_automatic_windows_fit_and_do_not_overlap(scenario, law) -> None:
+    layout = window_layout(scenario, law)
+    assert len(layout.windows) == len(scenario.clusters)
+    last = 0
+    for k1, k2 in layout.windows:
+        assert k2 - k1 + 1 == scenario.window_nodes
+        assert last < k1 and k2 < scenario.N
+        last = k2
+
+
+def test_guess_is_sane(scenario, law) -> None:
+    layout = window_layout(scenario, law)
+    g = ugv_guess(scenario, layout)
+    np.testing.assert_allclose(g.X[0], scenario.ugv_start)
+    np.testing.assert_allclose(g.X[-1], scenario.ugv_final)
+    assert np.all(g.s > 0) and np.all((g.X[:, 3] >= 0) & (g.X[:, 3] <= scenario.ugv_v_max))
+    for ob in scenario.obstacles:
+        assert np.all(ob.level(g.X[:, :2]) > 1.0), "a guess node is inside an obstacle"
+    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
+        assert g.s[k1:k2].sum() >= scenario.T_min
+        for k in range(k1, k2 + 1):
+            for q in c.targets:
+                assert law.in_R_K(q, scenario.uav.gamma_max, g.X[k, :2])
+
+
+def test_problem_builds_as_one_dpp_subproblem(scenario, law) -> None:
+    problem = ugv_problem(scenario, law)
+    solver = ptr.Solver(problem, ptr.Settings(verbose=False, max_iterations=2))
+    assert solver.subproblem.cvx.is_dpp()
+    result = solver.solve()
+    assert result.iterations == 2 and result.history[0].subproblem.usable
+    assert result.extra["gamma"].shape == (18,)
