@@ -29,12 +29,6 @@ from problems.monitoring.recovery import RecoveryPlanner
 from problems.monitoring.uav import case_study_uav
 
 
-def border(law, p_m, gamma, d, frac=1.0 - 1e-6):
-    d = np.asarray(d, float) / np.linalg.norm(d)
-    r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
-    return p_m + frac * r * d
-
-
 def bench_recovery(repeats: int, sweep: int) -> dict:
     uav = case_study_uav()
     t0 = time.perf_counter()
@@ -44,7 +38,7 @@ def bench_recovery(repeats: int, sweep: int) -> dict:
     planner = RecoveryPlanner(law)
     t_build = time.perf_counter() - t0
     p_m, gamma = np.array([3000.0, 2000.0]), uav.gamma_max
-    p_r = border(law, p_m, gamma, [1.0, 0.35])
+    p_r = law.border_point(p_m, gamma, [1.0, 0.35], frac=1.0 - 1e-6)
     planner.plan(p_m, p_r, 5000.0, gamma)  # the first solve, not timed
     times = []
     for _ in range(repeats):
@@ -57,7 +51,7 @@ def bench_recovery(repeats: int, sweep: int) -> dict:
         d = rng.normal(size=2)
         frac = 1.0 - 1e-6 if i % 2 == 0 else rng.uniform(0.05, 0.95)
         t0 = time.perf_counter()
-        pl = planner.plan(p_m, border(law, p_m, gamma, d, frac), 5000.0, gamma)
+        pl = planner.plan(p_m, law.border_point(p_m, gamma, d, frac), 5000.0, gamma)
         rows.append({"frac": frac, "optimized": pl.optimized, "iterations": pl.iterations,
                      "seconds": time.perf_counter() - t0, "T": pl.t_r - pl.t_e, "energy": pl.energy,
                      "energy_linear": float(pl.linear.E[-1])})

@@ -22,13 +22,6 @@ from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
 from problems.monitoring.uav import UavParameters, case_study_uav
 
 
-def border_rendezvous(law: RecoveryLaw, p_m: np.ndarray, gamma: float, direction: np.ndarray) -> np.ndarray:
-    """The point of R_K(p_m, gamma)'s boundary in ``direction`` from ``p_m``."""
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-    r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
-    return p_m + r * d
-
-
 def projection(P: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """Matrix M of the projection ``{y = rows x : x^T P x <= 1} = {y^T M y <= 1}``."""
     Q = np.linalg.inv(P)
@@ -114,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--gamma must lie in (0, gamma_max = {uav.gamma_max}], got {gamma}")
     law = recovery_law(uav)
     p_m = np.zeros(2)
-    p_r = border_rendezvous(law, p_m, gamma, np.array([1.0, 0.35])) * (1 - 1e-6)
+    p_r = law.border_point(p_m, gamma, np.array([1.0, 0.35]), frac=1 - 1e-6)
     plan = RecoveryPlanner(law).plan(p_m, p_r, law.T_rec, gamma)
     path = draw(law, plan, gamma, args.out)
     print(f"{path}: T_rec {law.T_rec:.1f} s, optimized recovery {plan.t_r - plan.t_e:.1f} s; "

@@ -25,7 +25,7 @@ import numpy as np
 
 import ptr
 from problems.monitoring.recovery import SORTIE_SETTINGS, UavTrajectory
-from problems.monitoring.uav import UavParameters
+from problems.monitoring.uav import UavParameters, energy_augmented_dynamics, energy_curvature
 
 
 def hermite(track_t, track_p, track_v, t, xp=jnp):
@@ -85,9 +85,7 @@ def launch_problem(
     T_rec = uav.T_rec
     cost_scale = w_time * T_rec + w_energy * uav.gamma_max
 
-    def dynamics(x, u, p, c):
-        v, a = x[2:4], u
-        return jnp.concatenate([v, a, jnp.atleast_1d(uav.c2 * v @ v + uav.c1 * a @ a)])
+    dynamics = energy_augmented_dynamics(uav)
 
     def start_matches_ugv(x, u, p, c):
         pg, vg = hermite(c["track_t"], c["track_p"], c["track_v"], p[0])
@@ -118,10 +116,7 @@ def launch_problem(
     w_curv = max(w_energy, 0.01 * w_time)
 
     def cost(v):
-        dt = T_rec / N
-        curvature = w_curv * dt * (
-            uav.c2 * cp.sum_squares(v.X[:, 2:4] - v.ref.X[:, 2:4]) + uav.c1 * cp.sum_squares(v.U - v.ref.U)
-        )
+        curvature = w_curv * energy_curvature(v, uav, T_rec / N)
         return (w_time * (v.p[0] + v.tf) + w_energy * v.X[N, 4] + curvature) / cost_scale
 
     t = np.linspace(0.0, horizon, samples)

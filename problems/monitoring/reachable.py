@@ -97,6 +97,37 @@ class RecoveryLaw:
         """``dx^T P_c dx`` for ``dx[..., 4]``."""
         return np.einsum("...i,ij,...j->...", dx, self.P_c, dx)
 
+    def border_point(self, p_m: np.ndarray, gamma: float, direction: np.ndarray, frac: float = 1.0) -> np.ndarray:
+        """The point ``p_m + frac * r d`` where ``p_m + r d`` is on the boundary of
+        R_K(p_m, gamma) in the (normalized) ``direction`` d."""
+        d = np.asarray(direction, float) / np.linalg.norm(direction)
+        r = min(1 / np.sqrt(d @ self.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ self.P_e[:2, :2] @ d)))
+        return np.asarray(p_m, float) + frac * r * d
+
+    def common_rendezvous_point(self, targets: np.ndarray, gamma: float) -> tuple[np.ndarray, float]:
+        """The point that minimizes the largest level ``max_j max(V_c, V_e / gamma)``
+        over the targets' sets (a small convex problem, solved with Clarabel), and
+        that level: at most 1 exactly when every R_K(p_m^j, gamma) contains it.
+
+        Raises ``ReachableSetError`` when Clarabel fails.
+        """
+        targets = np.atleast_2d(np.asarray(targets, float))
+        L = self.uav.v_max / self.uav.alpha  # work in units of the sets' size
+        Pc, Pe = self.P_c[:2, :2] * L**2, self.P_e[:2, :2] * L**2 / gamma
+        centre = targets.mean(axis=0)
+        z, t = cp.Variable(2), cp.Variable()
+        cons = []
+        for q in (targets - centre) / L:
+            cons += [cp.quad_form(z - q, Pc) <= t, cp.quad_form(z - q, Pe) <= t]
+        problem = cp.Problem(cp.Minimize(t), cons)
+        try:
+            problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError as err:
+            raise ReachableSetError(f"common rendezvous point: Clarabel failed: {err}") from None
+        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            raise ReachableSetError(f"common rendezvous point: Clarabel status {problem.status!r}")
+        return centre + L * z.value, float(t.value)
+
 
 def _solve_sdp(uav: UavParameters) -> tuple[np.ndarray, np.ndarray, float]:
     """The SDP above, in scaled units; returns ``(K, P_c, disk radius)`` in SI."""

@@ -25,12 +25,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cvxpy as cp
-import jax.numpy as jnp
 import numpy as np
 from scipy.linalg import expm
 
 import ptr
 from problems.monitoring.reachable import RecoveryLaw
+from problems.monitoring.uav import energy_augmented_dynamics, energy_curvature
 
 
 @dataclass(frozen=True)
@@ -101,9 +101,7 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
     cost_scale = w_time * T_rec + w_energy * uav.gamma_max
     L = uav.v_max / uav.alpha
 
-    def dynamics(x, u, p, c):
-        v, a = x[2:4], u
-        return jnp.concatenate([v, a, jnp.atleast_1d(uav.c2 * v @ v + uav.c1 * a @ a)])
+    dynamics = energy_augmented_dynamics(uav)
 
     def guess(c):
         dp0 = np.asarray(c["dp0"], float)
@@ -117,10 +115,7 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
         # state, so the subproblem sees it linearized; without this term each
         # PTR step would be a proximal-gradient step on it and converge slowly.
         # The term vanishes at the reference, so the solution is unchanged.
-        dt = T_rec / N
-        curvature = w_energy * dt * (
-            uav.c2 * cp.sum_squares(v.X[:, 2:4] - v.ref.X[:, 2:4]) + uav.c1 * cp.sum_squares(v.U - v.ref.U)
-        )
+        curvature = w_energy * energy_curvature(v, uav, T_rec / N)
         return (w_time * v.tf + w_energy * v.X[N, 4] + curvature) / cost_scale
 
     def constraints(v):

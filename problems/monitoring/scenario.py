@@ -278,35 +278,21 @@ def _physics(s: Scenario) -> None:
 
 def _rendezvous_sets_meet(s: Scenario) -> None:
     """Each cluster's R_K(p_m^j, gamma_max) must share a point (25)."""
-    import cvxpy as cp
-
-    from problems.monitoring.reachable import recovery_law
+    from problems.monitoring.reachable import ReachableSetError, recovery_law
 
     law = recovery_law(s.uav)
-    L = s.uav.v_max / s.uav.alpha  # work in units of the reachable set's size
-    Pc, Pe = law.P_c[:2, :2] * L**2, law.P_e[:2, :2] * L**2 / s.uav.gamma_max
     for c in s.clusters:
         if len(c.target_ids) == 1:
             continue
-        centre = c.targets.mean(axis=0)
-        z = cp.Variable(2)
-        t = cp.Variable()
-        cons = []
-        for q in (c.targets - centre) / L:
-            cons += [cp.quad_form(z - q, Pc) <= t, cp.quad_form(z - q, Pe) <= t]
-        problem = cp.Problem(cp.Minimize(t), cons)
         try:
-            problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError:
-            raise ScenarioError(
-                f"clusters[{c.index}].targets: could not decide whether their rendezvous sets meet "
-                "(Clarabel failed on the check)"
-            ) from None
-        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t.value > 1.0:
+            _, level = law.common_rendezvous_point(c.targets, s.uav.gamma_max)
+        except ReachableSetError as err:
+            raise ScenarioError(f"clusters[{c.index}].targets: could not check their rendezvous sets ({err})") from None
+        if level > 1.0:
             ids = ", ".join(str(j) for j in c.target_ids)
             raise ScenarioError(
                 f"clusters[{c.index}].targets (targets {ids}): their rendezvous sets R_K(p_m, gamma_max) have no "
-                f"common point (the smallest common level is {float(t.value):.3g} > 1)"
+                f"common point (the smallest common level is {level:.3g} > 1)"
             )
 
 

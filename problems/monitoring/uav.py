@@ -89,3 +89,28 @@ def case_study_uav() -> UavParameters:
 def energy_rate(v: Any, a: Any, uav: UavParameters) -> Any:
     """``c2 |v|^2 + c1 |a|^2`` (5), for numpy or jax arrays ``[..., 2]``."""
     return uav.c2 * (v[..., 0] ** 2 + v[..., 1] ** 2) + uav.c1 * (a[..., 0] ** 2 + a[..., 1] ** 2)
+
+
+def energy_augmented_dynamics(uav: UavParameters):
+    """``(p, v, E)' = (v, a, c2 |v|^2 + c1 |a|^2)`` in jax.numpy: the UAV model (3)
+    with the energy (5) as a fifth state, as the sortie problems (28), (29) use."""
+    import jax.numpy as jnp
+
+    def dynamics(x, u, p, c):
+        v, a = x[2:4], u
+        return jnp.concatenate([v, a, jnp.atleast_1d(uav.c2 * v @ v + uav.c1 * a @ a)])
+
+    return dynamics
+
+
+def energy_curvature(v: Any, uav: UavParameters, dt: float) -> Any:
+    """``dt * (c2 |V - V_ref|^2 + c1 |U - U_ref|^2)`` over the nodes: the curvature of
+    the energy about the PTR reference (a CVXPY expression that vanishes there).
+
+    The energy is a state, so the subproblem sees it linearized; added to the
+    cost with a weight, this term restores its curvature as a trust-region
+    metric without moving the solution.
+    """
+    import cvxpy as cp
+
+    return dt * (uav.c2 * cp.sum_squares(v.X[:, 2:4] - v.ref.X[:, 2:4]) + uav.c1 * cp.sum_squares(v.U - v.ref.U))

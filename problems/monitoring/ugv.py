@@ -50,21 +50,9 @@ class WindowLayout:
 
 
 def rendezvous_points(scenario: Scenario, law: RecoveryLaw) -> np.ndarray:
-    """Per cluster, the point minimizing the largest normalized level of its
-    targets' R_c and R_e(gamma_max) sets (inside all of them when that level <= 1)."""
-    L = scenario.uav.v_max / scenario.uav.alpha
-    Pc = law.P_c[:2, :2] * L**2
-    Pe = law.P_e[:2, :2] * L**2 / scenario.uav.gamma_max
-    out = []
-    for c in scenario.clusters:
-        centre = c.targets.mean(axis=0)
-        z, t = cp.Variable(2), cp.Variable()
-        cons = []
-        for q in (c.targets - centre) / L:
-            cons += [cp.quad_form(z - q, Pc) <= t, cp.quad_form(z - q, Pe) <= t]
-        cp.Problem(cp.Minimize(t), cons).solve(solver=cp.CLARABEL)
-        out.append(centre + L * z.value)
-    return np.array(out)
+    """Per cluster, the point inside all its targets' R_K(p_m, gamma_max) sets
+    that is deepest inside them (see ``RecoveryLaw.common_rendezvous_point``)."""
+    return np.array([law.common_rendezvous_point(c.targets, scenario.uav.gamma_max)[0] for c in scenario.clusters])
 
 
 def _polyline(scenario: Scenario, points: np.ndarray) -> np.ndarray:

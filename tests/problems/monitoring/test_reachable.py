@@ -58,13 +58,10 @@ def test_set_membership(law) -> None:
 
 def _sample_R_K(law, gamma: float, rng: np.random.Generator, n: int, on_boundary: bool) -> np.ndarray:
     """Rendezvous offsets p_r - p_m in R_K(0, gamma): on its boundary or inside."""
-    out = []
-    for _ in range(n):
-        d = rng.normal(size=2)
-        d /= np.linalg.norm(d)
-        r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
-        out.append(d * r * (1.0 if on_boundary else rng.uniform(0.0, 1.0)))
-    return np.array(out)
+    return np.array([
+        law.border_point(np.zeros(2), gamma, rng.normal(size=2), 1.0 if on_boundary else rng.uniform(0.0, 1.0))
+        for _ in range(n)
+    ])
 
 
 @pytest.mark.parametrize("gamma", [6000.0, 1500.0, 1e5])  # 1e5: R_c, not R_e, bounds R_K
@@ -93,3 +90,19 @@ def test_guarantee_by_simulation(law, gamma: float) -> None:
         assert accel.max() <= uav.a_max * (1 + 1e-6)
         assert E[-1] <= gamma * (1 + 1e-6)
         assert law.V_c(dX[-1]) <= uav.epsilon * (1 + 1e-6)
+
+
+def test_border_point_and_common_rendezvous_point(law) -> None:
+    p_m, gamma = np.array([10.0, 20.0]), 3000.0
+    for d in ([1.0, 0.0], [0.3, -0.8]):
+        p = law.border_point(p_m, gamma, d)
+        dp = np.concatenate([p - p_m, [0, 0]])
+        level = max(law.V_c(dp), dp @ law.P_e @ dp / gamma)
+        assert level == pytest.approx(1.0, rel=1e-9)
+    # Two targets 1 km apart: the deepest common point is midway, inside both sets.
+    targets = np.array([[0.0, 0.0], [1000.0, 0.0]])
+    point, level = law.common_rendezvous_point(targets, 6000.0)
+    np.testing.assert_allclose(point, [500.0, 0.0], atol=1e-3)
+    assert level < 1 and all(law.in_R_K(q, 6000.0, point) for q in targets)
+    _, far = law.common_rendezvous_point(np.array([[0.0, 0.0], [5000.0, 0.0]]), 6000.0)
+    assert far > 1

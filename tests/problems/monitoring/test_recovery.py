@@ -16,9 +16,7 @@ P_M = np.array([3000.0, 2000.0])
 
 
 def border_point(law, direction, gamma=GAMMA, frac=0.999):
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-    r = min(1 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(gamma / (d @ law.P_e[:2, :2] @ d)))
-    return P_M + frac * r * d
+    return law.border_point(P_M, gamma, direction, frac)
 
 
 @pytest.fixture(scope="module")
