@@ -18,11 +18,10 @@ optimum. This module enforces the constraints at the nodes (the paper's
 (24)-(25)); the between-node enforcement the mission issue asks for is not
 built yet.
 
-Status: WORK IN PROGRESS. The problem builds (DPP, compiled once) and its
-guess is checked, but PTR does not converge on the reference scenario yet: it
-crawls (steps ~2e-3, cost still falling after 200 iterations) because steering
-acts on position through minutes-long intervals, so the linearization is only
-accurate for very short steps. Nothing in the mission uses it yet.
+Status: WORK IN PROGRESS. With node-wise constraints PTR converges on the
+reference scenario (about 150 iterations, most of them in a flat tail near
+the optimum); between-node enforcement, automatic windows beyond the even
+spread, and the mission pipeline that uses this plan are not built yet.
 """
 
 from __future__ import annotations
@@ -38,6 +37,13 @@ import numpy as np
 import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
+
+
+#: PTR settings for the UGV plan: its cost is normalized to O(1) and is very
+#: flat near the optimum (a change of 1e-6 is a few milliseconds of T_f), and
+#: the approach from a scenario-only guess takes ~100 iterations; 40 RK4 substeps
+#: per (minutes-long) interval keep the turning dynamics accurate to millimetres.
+UGV_SETTINGS = ptr.Settings(verbose=False, tol_cost=1e-6, max_iterations=300, rk4_substeps=40)
 
 
 @dataclass(frozen=True)
@@ -215,6 +221,7 @@ def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | Non
         ) / T_ref
 
     s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
+    dt_ref = T_ref / N
     return ptr.Problem(
         name="ugv",
         nx=4,
@@ -238,5 +245,15 @@ def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | Non
         ),
         extra_variables={"gamma": (n_targets,)},
         time_offset=scenario.T0,
-        scaling=ptr.Scaling(s_scale=s_max / 2, s_center=s_max / 2),
+        # Inputs act through intervals of minutes: a steering angle of
+        # L / (v_max * dt) already turns the UGV by a radian over one interval,
+        # and an acceleration of v_max / dt changes its speed by v_max. Scale
+        # them to those sizes (not to their bounds, 10-100 times larger), so
+        # that the trust region weighs their effect, not their range.
+        scaling=ptr.Scaling(
+            s_scale=s_max / 2,
+            s_center=s_max / 2,
+            u_scale=np.array([scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref)]),
+            u_center=np.zeros(2),
+        ),
     )

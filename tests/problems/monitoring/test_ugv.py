@@ -1,5 +1,6 @@
-"""The UGV problem (26), work in progress: its window layout, guess and build
-are checked here; its convergence is not claimed (see the module docstring)."""
+"""The UGV problem (26), node-wise (work in progress: between-node enforcement
+is not built yet): window layout, guess, build, and the converged reference
+plan checked independently at its nodes and by SciPy re-integration."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import pytest
 import ptr
 from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
-from problems.monitoring.ugv import rendezvous_points, ugv_guess, ugv_problem, window_layout
+from problems.monitoring.ugv import UGV_SETTINGS, rendezvous_points, ugv_guess, ugv_problem, window_layout
+from ptr.propagate import propagate
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +58,31 @@ def test_problem_builds_as_one_dpp_subproblem(scenario, law) -> None:
     result = solver.solve()
     assert result.iterations == 2 and result.history[0].subproblem.usable
     assert result.extra["gamma"].shape == (18,)
+
+
+def test_reference_plan_converges_and_holds_at_the_nodes(scenario, law) -> None:
+    layout = window_layout(scenario, law)
+    problem = ugv_problem(scenario, law, layout)
+    result = ptr.Solver(problem, UGV_SETTINGS).solve()
+    assert result.converged, result.message
+    X, U, t = result.X, result.U, result.t
+    np.testing.assert_allclose(X[0], scenario.ugv_start, atol=1e-6)
+    np.testing.assert_allclose(X[-1], scenario.ugv_final, atol=1e-6)
+    assert t[0] == scenario.T0 and np.all(np.diff(t) > 0)
+    assert np.all(X[:, 3] >= -1e-7) and np.all(X[:, 3] <= scenario.ugv_v_max * (1 + 1e-7))
+    assert np.all(np.abs(U[:, 0]) <= scenario.ugv_a_max * (1 + 1e-7))
+    assert np.all(np.abs(U[:, 1]) <= scenario.ugv_steer_max * (1 + 1e-7))
+    for i, ob in enumerate(scenario.obstacles):
+        assert np.all(ob.level(X[:, :2]) >= 1 - 1e-6), f"a node is inside obstacle {i}"
+    gamma = result.extra["gamma"] * scenario.uav.gamma_max
+    assert np.all(gamma <= scenario.uav.gamma_max * (1 + 1e-7))
+    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
+        assert t[k2] - t[k1] >= scenario.T_min * (1 - 1e-7)
+        for j, q in zip(c.target_ids, c.targets, strict=True):
+            for k in range(k1, k2 + 1):
+                assert law.in_R_K(q, gamma[j], X[k, :2], tol=1e-6), f"node {k} outside R_K of target {j}"
+    # The inputs, re-integrated by SciPy over the whole horizon, hit every node
+    # to within 1e-6 of the 25 km mission (2.5 cm).
+    prop = propagate(problem.dynamics, t, X, U, result.p)
+    assert np.max(np.abs(prop.error[:, :2])) <= 0.025
+    assert np.max(np.abs(prop.error[:, 2:])) <= 1e-6
