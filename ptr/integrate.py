@@ -25,14 +25,15 @@ def foh_flow(
     p: jax.Array,
     c: Mapping[str, Any],
     substeps: int,
+    tau_end: float = 1.0,
 ) -> jax.Array:
-    """State at the end of one interval: ``x(tau = 1)`` from ``x(0) = x_k``.
+    """State at ``tau_end`` (default the end) of one interval from ``x(0) = x_k``.
 
     Integrates ``dx/dtau = s_k f(x, (1 - tau) u_k + tau u_{k+1}, p, c)`` with
-    ``substeps`` RK4 steps inside a ``lax.fori_loop`` (traced once, whatever the
-    number of substeps).
+    ``substeps`` RK4 steps over ``[0, tau_end]`` inside a ``lax.fori_loop``
+    (traced once, whatever the number of substeps).
     """
-    h = 1.0 / substeps
+    h = tau_end / substeps
 
     def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
         u = u_k + tau * (u_next - u_k)

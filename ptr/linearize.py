@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ptr.discretize import discretize
+from ptr.integrate import foh_flow
 from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
 from ptr.scaling import AffineScaling
 
@@ -50,8 +51,13 @@ class Model(NamedTuple):
         dyn_offset: ``[N*nx]`` scaled affine remainder.
         defect: ``[N, nx]`` multiple-shooting defect in scaled units.
         x_next: ``[N, nx]`` propagated end states in physical units.
-        constraints: one :class:`LinearizedFunction` per non-convex constraint,
-            already divided by the constraint's ``scale``.
+        constraints: one :class:`LinearizedFunction` per non-convex constraint
+            at its nodes (empty rows when ``at_nodes`` is off), already divided
+            by the constraint's ``scale``.
+        interval_constraints: one per non-convex constraint, at its points
+            between the nodes (rows ``(k, i, r)`` for interval ``k``, point
+            ``i``, output ``r``); coefficients against the packed scaled
+            interval variables ``(x_k, u_k, u_{k+1}, s_k, p)``.
         costs: one :class:`LinearizedFunction` per non-convex cost (rows are
             nodes; the cost is the sum over rows).
     """
@@ -61,6 +67,7 @@ class Model(NamedTuple):
     defect: jax.Array
     x_next: jax.Array
     constraints: tuple[LinearizedFunction, ...]
+    interval_constraints: tuple[LinearizedFunction, ...]
     costs: tuple[LinearizedFunction, ...]
 
 
@@ -96,6 +103,39 @@ def _linearize_nodes(
     return LinearizedFunction(value.reshape(n * m), coeff.reshape(n * m, -1), offset.reshape(n * m))
 
 
+def _linearize_between(
+    problem: Problem,
+    con: NonconvexConstraint,
+    fn: Callable[..., jax.Array],
+    Z: jax.Array,
+    Z_hat: jax.Array,
+    Dz: jax.Array,
+    c: Mapping[str, Any],
+    substeps: int,
+) -> LinearizedFunction:
+    """Expand ``fn`` at the points between the nodes of every interval in ``Z``
+    (rows of packed ``(x_k, u_k, u_{k+1}, s_k, p)``), through the interval's flow."""
+    nx, nu = problem.nx, problem.nu
+    M = con.between_nodes
+    taus = [(i + 1) / (M + 1) for i in range(M)]
+
+    def packed(z: jax.Array) -> jax.Array:
+        x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
+        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
+        values = []
+        for tau in taus:
+            x = foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, max(2, round(substeps * tau)), tau)
+            values.append(fn(x, u_k + tau * (u_next - u_k), p_, c) / con.scale)
+        return jnp.concatenate(values)
+
+    value = jax.vmap(packed)(Z)  # [n, M * m]
+    jac = jax.vmap(jax.jacfwd(packed))(Z)  # [n, M * m, nz]
+    coeff = jac * Dz[None, None, :]
+    offset = value - jnp.einsum("kmj,kj->km", coeff, Z_hat)
+    n, mm = value.shape
+    return LinearizedFunction(value.reshape(n * mm), coeff.reshape(n * mm, -1), offset.reshape(n * mm))
+
+
 def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Callable[..., Model]:
     """A jitted ``(X, U, s, p, c) -> Model`` for ``problem`` (physical units in)."""
     nx, nu, N = problem.nx, problem.nu, problem.N
@@ -111,7 +151,11 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
     )
     Dn = jnp.concatenate([sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.p_scale)])
     cn = jnp.concatenate([cx, jnp.asarray(scaling.u_center), jnp.asarray(scaling.p_center)])
-    con_nodes = [np.asarray(problem.node_indices(con)) for con in problem.nonconvex_constraints]
+    con_nodes = [
+        np.asarray(problem.node_indices(con)) if con.at_nodes else np.zeros(0, dtype=int)
+        for con in problem.nonconvex_constraints
+    ]
+    con_intervals = [np.asarray(problem.interval_indices(con)) for con in problem.nonconvex_constraints]
     cost_nodes = [np.asarray(problem.node_indices(cost)) for cost in problem.nonconvex_costs]
     con_fns = [_node_function(con) for con in problem.nonconvex_constraints]
     cost_fns = [_node_function(cost) for cost in problem.nonconvex_costs]
@@ -129,6 +173,12 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
             _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, sc)
             for fn, idx, sc in zip(con_fns, con_nodes, con_scales, strict=True)
         )
+        interval_constraints = tuple(
+            _linearize_between(problem, con, fn, Z[idx], Z_hat[idx], Dz, c, substeps)
+            if con.between_nodes > 0 and idx.size
+            else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Z.shape[1])), jnp.zeros(0))
+            for con, fn, idx in zip(problem.nonconvex_constraints, con_fns, con_intervals, strict=True)
+        )
         costs = tuple(
             _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, 1.0)
             for fn, idx in zip(cost_fns, cost_nodes, strict=True)
@@ -139,6 +189,7 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
             defect=disc.defect / sx,
             x_next=disc.x_next,
             constraints=constraints,
+            interval_constraints=interval_constraints,
             costs=costs,
         )
 

@@ -79,6 +79,13 @@ class NonconvexConstraint:
         kind: inequality or equality.
         scale: divides ``fn`` inside the subproblem so its buffer is O(1).
         name: used in logs and violation reports.
+        between_nodes: also impose it at this many evenly spaced instants
+            inside every interval whose two end nodes are in ``nodes``
+            (``tau = i / (between_nodes + 1)``), on the state integrated from
+            the interval's first node under the first-order-hold input: the
+            constraint then holds between the nodes too, not only at them.
+        at_nodes: impose it at the nodes themselves (``False`` for a
+            constraint that the node bounds already cover).
     """
 
     fn: ConstFn
@@ -86,6 +93,8 @@ class NonconvexConstraint:
     nodes: Sequence[int] | slice | None = None
     kind: ConstraintKind = ConstraintKind.INEQUALITY
     scale: float = 1.0
+    between_nodes: int = 0
+    at_nodes: bool = True
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -255,6 +264,13 @@ class Problem:
         if len(set(names)) != len(names):
             raise ValueError(f"Problem {self.name!r}: non-convex constraint/cost names repeat: {names}")
         for con in self.nonconvex_constraints:
+            if not isinstance(con.between_nodes, int) or con.between_nodes < 0:
+                raise ValueError(
+                    f"Problem {self.name!r}: constraint {con.name!r} needs between_nodes >= 0, "
+                    f"got {con.between_nodes!r}"
+                )
+            if not con.at_nodes and con.between_nodes == 0:
+                raise ValueError(f"Problem {self.name!r}: constraint {con.name!r} is imposed nowhere")
             nodes = _as_nodes(con.nodes, self.N + 1)
             if nodes.size == 0 or nodes.min() < 0 or nodes.max() > self.N:
                 raise ValueError(
@@ -264,6 +280,12 @@ class Problem:
     def node_indices(self, item: NonconvexConstraint | NonconvexCost) -> np.ndarray:
         """The node indices where a non-convex constraint or cost applies."""
         return _as_nodes(item.nodes, self.N + 1)
+
+    def interval_indices(self, con: NonconvexConstraint) -> np.ndarray:
+        """The intervals ``k`` (nodes ``k`` and ``k + 1`` both in the constraint's
+        nodes) where a constraint with ``between_nodes > 0`` is also imposed."""
+        nodes = set(self.node_indices(con).tolist())
+        return np.array([k for k in range(self.N) if k in nodes and k + 1 in nodes], dtype=int)
 
     def constant_values(self, overrides: Mapping[str, Array] | None = None) -> dict[str, np.ndarray]:
         """The runtime constants: defaults updated by ``overrides`` (checked)."""

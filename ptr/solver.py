@@ -271,12 +271,17 @@ def _adapt_weight(
 
 
 def _violation(problem: Problem, model: Model) -> float:
-    """Largest scaled violation of the non-convex constraints at the model's reference."""
+    """Largest scaled violation of the non-convex constraints at the model's
+    reference, at the nodes and between them."""
     worst = 0.0
-    for con, lin in zip(problem.nonconvex_constraints, model.constraints, strict=True):
-        val = np.asarray(lin.value)
-        v = np.max(val) if con.kind is ConstraintKind.INEQUALITY else np.max(np.abs(val))
-        worst = max(worst, float(v))
+    for con, at_nodes, between in zip(
+        problem.nonconvex_constraints, model.constraints, model.interval_constraints, strict=True
+    ):
+        for lin in (at_nodes, between):
+            val = np.asarray(lin.value)
+            if val.size:
+                v = np.max(val) if con.kind is ConstraintKind.INEQUALITY else np.max(np.abs(val))
+                worst = max(worst, float(v))
     return worst
 
 

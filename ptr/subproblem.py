@@ -139,26 +139,32 @@ class Subproblem:
             == cp.reshape(self.Xh[1:], (N * nx,), order="C")
         )
 
-        # Non-convex constraints, linearized, with virtual buffers.
-        self.con_coeff: list[cp.Parameter] = []
-        self.con_offset: list[cp.Parameter] = []
+        # Non-convex constraints, linearized, with virtual buffers: at the nodes
+        # (against Zn) and between the nodes (against the interval variables Z).
+        # Each group is (parameter G, parameter g0, which Model field, index).
+        self.con_groups: list[tuple[cp.Parameter, cp.Parameter, str, int]] = []
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
-        self._con_m: list[int] = []
-        for con, m in zip(problem.nonconvex_constraints, self._output_sizes(), strict=True):
-            nodes = problem.node_indices(con)
-            R = nodes.size * m
-            G = cp.Parameter((R, nzn), name=f"G_{con.name}")
-            g0 = cp.Parameter(R, name=f"g0_{con.name}")
-            lin = cp.sum(cp.multiply(G, Zn[np.repeat(nodes, m)]), axis=1) + g0
-            if con.kind is ConstraintKind.INEQUALITY:
-                zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}")
-                constraints.append(lin <= zeta)
-            else:
-                zeta = cp.Variable(R, name=f"buffer_{con.name}")
-                constraints.append(lin == zeta)
-            self.con_coeff.append(G)
-            self.con_offset.append(g0)
-            self.buffers.append((zeta, con.kind))
+        for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self._output_sizes(), strict=True)):
+            parts = []
+            if con.at_nodes:
+                parts.append(("constraints", problem.node_indices(con), m, Zn, nzn, "nodes"))
+            if con.between_nodes > 0 and problem.interval_indices(con).size:
+                parts.append(
+                    ("interval_constraints", problem.interval_indices(con), m * con.between_nodes, Z, nz, "between")
+                )
+            for field_name, rows_of, per_row, V, width, tag in parts:
+                R = rows_of.size * per_row
+                G = cp.Parameter((R, width), name=f"G_{con.name}_{tag}")
+                g0 = cp.Parameter(R, name=f"g0_{con.name}_{tag}")
+                lin = cp.sum(cp.multiply(G, V[np.repeat(rows_of, per_row)]), axis=1) + g0
+                if con.kind is ConstraintKind.INEQUALITY:
+                    zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}_{tag}")
+                    constraints.append(lin <= zeta)
+                else:
+                    zeta = cp.Variable(R, name=f"buffer_{con.name}_{tag}")
+                    constraints.append(lin == zeta)
+                self.con_groups.append((G, g0, field_name, i))
+                self.buffers.append((zeta, con.kind))
 
         # Bounds, boundary values, time mesh.
         constraints += _scaled_bounds(self.Xh, problem.x_bounds, (N + 1, nx), sc.x_scale, sc.x_center)
@@ -246,7 +252,8 @@ class Subproblem:
         """Load one iteration's parameter values (no recompilation)."""
         self.dyn_coeff.value = np.asarray(model.dyn_coeff)
         self.dyn_offset.value = np.asarray(model.dyn_offset)
-        for G, g0, lin in zip(self.con_coeff, self.con_offset, model.constraints, strict=True):
+        for G, g0, field_name, i in self.con_groups:
+            lin = getattr(model, field_name)[i]
             G.value = np.asarray(lin.coeff)
             g0.value = np.asarray(lin.offset)
         for Gc, c0, lin in zip(self.cost_coeff, self.cost_offset, model.costs, strict=True):

@@ -38,7 +38,6 @@ import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
 
-
 #: PTR settings for the UGV plan: its cost is normalized to O(1) and is very
 #: flat near the optimum (a change of 1e-6 is a few milliseconds of T_f), and
 #: the approach from a scenario-only guess takes ~100 iterations; 40 RK4 substeps
