@@ -171,6 +171,8 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
         Zn_hat = (Zn - cn) / Dn
         constraints = tuple(
             _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, sc)
+            if idx.size
+            else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Zn.shape[1])), jnp.zeros(0))
             for fn, idx, sc in zip(con_fns, con_nodes, con_scales, strict=True)
         )
         interval_constraints = tuple(

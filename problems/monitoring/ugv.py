@@ -15,13 +15,19 @@ The rendezvous constraints are convex in (p_k, gamma) and are passed to the
 subproblem as such (vectorized over all window nodes and targets). The cost is
 divided by the guess's duration so that it is O(1); that does not move the
 optimum. This module enforces the constraints at the nodes (the paper's
-(24)-(25)); the between-node enforcement the mission issue asks for is not
-built yet.
+(24)-(25)); optionally also at points inside every interval for the
+obstacles and the speed bound (not converging yet); the rendezvous sets
+between window nodes are not enforced.
 
 Status: WORK IN PROGRESS. With node-wise constraints PTR converges on the
-reference scenario (about 150 iterations, most of them in a flat tail near
-the optimum); between-node enforcement, automatic windows beyond the even
-spread, and the mission pipeline that uses this plan are not built yet.
+reference scenario (about 140 iterations, most of them in a flat tail near
+the optimum), but that plan is not drivable: between its nodes the FOH
+acceleration takes the speed to 54 m/s (and below 0) and the path crosses
+obstacles, as the mission issue warns. Between-node enforcement (the
+``between_nodes`` option) does not converge yet; the guess would have to be
+dynamically consistent (e.g. simulated with a path-following law) for the
+integrated states between the nodes to mean anything from the first
+iteration. The mission pipeline that uses this plan is not built.
 """
 
 from __future__ import annotations
@@ -154,8 +160,18 @@ def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> 
     return ptr.Guess(X=X, U=np.zeros((N + 1, 2)), s=s, p=np.zeros(0))
 
 
-def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | None = None) -> ptr.Problem:
-    """Problem (26) for ``scenario`` (node-wise constraints (24)-(25))."""
+def ugv_problem(
+    scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | None = None, between_nodes: int = 0
+) -> ptr.Problem:
+    """Problem (26) for ``scenario``.
+
+    ``between_nodes`` points inside every interval also carry the obstacle
+    keep-outs and the speed bounds (on the integrated state), so that they hold
+    between the nodes too; 0 (for now the default) gives the paper's node-wise
+    (24). With 3 points PTR does not converge yet, neither from the scenario
+    guess nor from the node-wise optimum (whose path crosses obstacles and
+    whose speed reaches 54 m/s between the nodes): see the module docstring.
+    """
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
     guess = ugv_guess(scenario, layout)
@@ -220,6 +236,7 @@ def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | Non
         ) / T_ref
 
     s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
+    v_max = scenario.ugv_v_max
     dt_ref = T_ref / N
     return ptr.Problem(
         name="ugv",
@@ -240,7 +257,20 @@ def ugv_problem(scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | Non
         convex_cost=cost,
         convex_constraints=constraints,
         nonconvex_constraints=tuple(
-            ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob)) for i, ob in enumerate(scenario.obstacles)
+            ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob), between_nodes=between_nodes)
+            for i, ob in enumerate(scenario.obstacles)
+        )
+        + (
+            (
+                ptr.NonconvexConstraint(
+                    name="speed_between_nodes",
+                    fn=lambda x, u, p, c: jnp.array([x[3] - v_max, -x[3]]) / v_max,
+                    at_nodes=False,  # the node bounds hold there
+                    between_nodes=between_nodes,
+                ),
+            )
+            if between_nodes
+            else ()
         ),
         extra_variables={"gamma": (n_targets,)},
         time_offset=scenario.T0,
