@@ -14,7 +14,7 @@ class Status(enum.Enum):
     )
     MAX_ITERATIONS = (
         "max_iterations",
-        "not converged within max_iterations: raise it, lower w_tr, or improve the initial guess",
+        "not converged within max_iterations: raise it, try another starting w_tr, or improve the initial guess",
     )
     SUBPROBLEM_INFEASIBLE = (
         "subproblem_infeasible",
