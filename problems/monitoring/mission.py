@@ -1,0 +1,207 @@
+"""The mission pipeline: Algorithm 1, steps 1-4.
+
+    law  = recovery_law(uav)                          # step 1: K, P_c, P_e, T_rec (Sec. III)
+    ugv  = plan_ugv(scenario, law)                    # step 2: problem (26)
+    for each cluster, in visiting order:              # steps 3-4
+        for each target j of the cluster (UAV i = j's index in the cluster):
+            recovery: linear law (27), then optimized (28), ending at t_r = t_2
+            launch (29): t_l in [UAV i's previous t_r (or T0), t~_e]
+
+UAVs are reused cluster after cluster: target number ``i`` of a cluster is
+served by UAV ``i``, so a UAV's launch never starts before its previous
+recovery ends. Monitoring time ``t_e - t_b`` is reported for the optimized
+plan and for the linear-law plan (departure at ``t_r - T_rec``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import ptr
+from problems.monitoring.launch import LaunchPlan, LaunchPlanner
+from problems.monitoring.reachable import RecoveryLaw, recovery_law
+from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
+from problems.monitoring.scenario import Scenario
+from problems.monitoring.ugv import UGV_SETTINGS, WindowLayout, ugv_problem, window_layout
+
+
+@dataclass(frozen=True)
+class UgvPlan:
+    """The UGV's plan (26): node times ``t[N+1]``, states ``X[N+1, 4]``, FOH
+    inputs ``U[N+1, 2]``, the windows ``(k1, k2)`` per cluster, the return
+    budgets ``gamma[N_m]`` (absolute, per target), and the PTR result."""
+
+    t: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    windows: tuple[tuple[int, int], ...]
+    gamma: np.ndarray
+    result: ptr.Result
+    compile_s: float
+    wheelbase: float
+
+    def track(self, t_lo: float, t_hi: float, samples: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions ``[M, 2]`` and velocities ``[M, 2]`` of the UGV at ``M``
+        times spanning ``[t_lo, t_hi]``, integrated from the plan's nodes."""
+        times = np.linspace(t_lo, t_hi, samples)
+        states = self.states_at(times)
+        v = np.column_stack([states[:, 3] * np.cos(states[:, 2]), states[:, 3] * np.sin(states[:, 2])])
+        return times, states[:, :2], v
+
+    def states_at(self, times: np.ndarray) -> np.ndarray:
+        """UGV states ``[M, 4]`` at ``times``: (18) integrated over each interval
+        from its start node with the held inputs (as the plan's checker does)."""
+        times = np.asarray(times, float)
+        out = np.empty((times.size, 4))
+        k_of = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.t) - 2)
+        for k in np.unique(k_of):
+            sel = k_of == k
+            sol = integrate_interval(self.t, self.X, self.U, int(k), self.wheelbase)
+            out[sel] = sol(times[sel]).T
+        return out
+
+
+def bicycle(x: np.ndarray, u: np.ndarray, wheelbase: float) -> np.ndarray:
+    """The kinematic bicycle (18)."""
+    return np.array([x[3] * np.cos(x[2]), x[3] * np.sin(x[2]), x[3] * np.tan(u[1]) / wheelbase, u[0]])
+
+
+def integrate_interval(t: np.ndarray, X: np.ndarray, U: np.ndarray, k: int, wheelbase: float):
+    """Dense solution of (18) over interval ``k`` from node ``k`` (DOP853)."""
+    t0, t1 = float(t[k]), float(t[k + 1])
+    span = max(t1 - t0, 1e-12)
+
+    def rhs(time: float, x: np.ndarray) -> np.ndarray:
+        tau = min(max((time - t0) / span, 0.0), 1.0)
+        return bicycle(x, (1 - tau) * U[k] + tau * U[k + 1], wheelbase)
+
+    sol = solve_ivp(rhs, (t0, t0 + span), X[k], method="DOP853", rtol=1e-10, atol=1e-8, dense_output=True)
+    return sol.sol
+
+
+def plan_ugv(
+    scenario: Scenario,
+    law: RecoveryLaw,
+    *,
+    between_nodes: int | None = None,
+    verbose: bool = False,
+    settings: ptr.Settings | None = None,
+    layout: WindowLayout | None = None,
+) -> UgvPlan:
+    """Step 2 of Algorithm 1: solve (26) for ``scenario``."""
+    layout = layout or window_layout(scenario, law)
+    kwargs = {} if between_nodes is None else {"between_nodes": between_nodes}
+    problem = ugv_problem(scenario, law, layout, **kwargs)
+    settings = settings or UGV_SETTINGS
+    if verbose != settings.verbose:
+        settings = dataclasses.replace(settings, verbose=verbose)
+    t0 = time.perf_counter()
+    solver = ptr.Solver(problem, settings)
+    compile_s = time.perf_counter() - t0
+    result = solver.solve()
+    gamma = np.asarray(result.extra["gamma"], float) * scenario.uav.gamma_max
+    return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase)
+
+
+@dataclass(frozen=True)
+class Sortie:
+    """One target's sortie: UAV ``uav`` launched at ``t_l``, arriving at
+    ``t_b``, leaving at ``t_e`` and recovered at ``t_r``; ``monitoring`` =
+    t_e - t_b; ``monitoring_linear``: the same with the linear law (27)."""
+
+    uav: int
+    target: int
+    cluster: int
+    gamma: float
+    launch: LaunchPlan
+    recovery: RecoveryPlan
+    monitoring: float
+    monitoring_linear: float
+    solve_s: float
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A whole plan: the scenario, the reachable set, the UGV plan, sorties."""
+
+    scenario: Scenario
+    law: RecoveryLaw
+    ugv: UgvPlan
+    sorties: tuple[Sortie, ...]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """The plan file's status: the UGV problem's outcome."""
+        st = self.ugv.result.status
+        if st is ptr.Status.CONVERGED:
+            return "converged"
+        if st is ptr.Status.MAX_ITERATIONS:
+            return "max_iterations"
+        if st is ptr.Status.SUBPROBLEM_INFEASIBLE:
+            return "infeasible"
+        return "failed"
+
+
+def plan_sorties(
+    scenario: Scenario,
+    law: RecoveryLaw,
+    ugv: UgvPlan,
+    on_sortie: Callable[[Sortie], None] | None = None,
+) -> tuple[Sortie, ...]:
+    """Steps 3-4 of Algorithm 1 for every target: recovery, then launch."""
+    uav = scenario.uav
+    w_tr, w_er = scenario.recovery_weights
+    w_tl, w_el = scenario.launch_weights
+    recovery = RecoveryPlanner(law, w_time=w_tr, w_energy=w_er)
+    launch = LaunchPlanner(uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
+    free_at = np.full(scenario.uav_count, scenario.T0)  # when each UAV is back on the UGV
+    sorties = []
+    for cluster, (k1, k2) in zip(scenario.clusters, ugv.windows, strict=True):
+        t_r = float(ugv.t[k2])
+        p_r = ugv.X[k2, :2]
+        for i, (j, p_m) in enumerate(zip(cluster.target_ids, cluster.targets, strict=True)):
+            t_start = time.perf_counter()
+            gamma = float(ugv.gamma[j])
+            rec = recovery.plan(p_m, p_r, t_r, gamma)
+            t_lo = float(free_at[i])
+            track = ugv.track(t_lo, rec.t_e)
+            lau = launch.plan(p_m, *track, t_lo, rec.t_e, gamma)
+            t_e_lin = t_r - law.T_rec
+            if lau.t_b <= t_e_lin:
+                monitoring_linear = t_e_lin - lau.t_b
+            else:  # the linear-law plan leaves earlier: launch for it alone
+                lin = launch.plan(p_m, *ugv.track(t_lo, t_e_lin), t_lo, t_e_lin, gamma)
+                monitoring_linear = t_e_lin - lin.t_b
+            free_at[i] = t_r
+            sortie = Sortie(i, j, cluster.index, gamma, lau, rec, rec.t_e - lau.t_b, monitoring_linear,
+                            time.perf_counter() - t_start)
+            sorties.append(sortie)
+            if on_sortie is not None:
+                on_sortie(sortie)
+    return tuple(sorties)
+
+
+def plan_mission(
+    scenario: Scenario,
+    *,
+    verbose: bool = False,
+    on_sortie: Callable[[Sortie], None] | None = None,
+    between_nodes: int | None = None,
+) -> Mission:
+    """Algorithm 1, steps 1-4, for a validated scenario."""
+    t0 = time.perf_counter()
+    law = recovery_law(scenario.uav)
+    t1 = time.perf_counter()
+    ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes)
+    t2 = time.perf_counter()
+    sorties = plan_sorties(scenario, law, ugv, on_sortie)
+    t3 = time.perf_counter()
+    timings = {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0}
+    return Mission(scenario, law, ugv, sorties, timings)
