@@ -105,7 +105,7 @@ def plan_ugv(
     solver = ptr.Solver(problem, settings)
     compile_s = time.perf_counter() - t0
     result = solver.solve()
-    gamma = np.asarray(result.extra["gamma"], float) * scenario.uav.gamma_max
+    gamma = np.asarray(result.p, float) * scenario.uav.gamma_max
     return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase)
 
 
@@ -163,7 +163,7 @@ def plan_sorties(
     launch = LaunchPlanner(uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
     free_at = np.full(scenario.uav_count, scenario.T0)  # when each UAV is back on the UGV
     sorties = []
-    for cluster, (k1, k2) in zip(scenario.clusters, ugv.windows, strict=True):
+    for cluster, (_, k2) in zip(scenario.clusters, ugv.windows, strict=True):
         t_r = float(ugv.t[k2])
         p_r = ugv.X[k2, :2]
         for i, (j, p_m) in enumerate(zip(cluster.target_ids, cluster.targets, strict=True)):

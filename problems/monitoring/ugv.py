@@ -44,11 +44,19 @@ import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
 
-#: PTR settings for the UGV plan: its cost is normalized to O(1) and is very
-#: flat near the optimum (a change of 1e-6 is a few milliseconds of T_f), and
-#: the approach from a scenario-only guess takes ~100 iterations; 40 RK4 substeps
-#: per (minutes-long) interval keep the turning dynamics accurate to millimetres.
-UGV_SETTINGS = ptr.Settings(verbose=False, tol_cost=1e-6, max_iterations=300, rk4_substeps=40)
+#: PTR settings for the UGV plan. Its cost is normalized to O(1) (1e-5 of it is
+#: about 0.07 s of T_f) and, with the continuous-time constraints, PTR ends in
+#: a long crawl along nearly flat directions (how the window's T_min splits
+#: between its intervals, where nodes sit along the path), gaining a few
+#: hundredths of a second of T_f per iteration: tol_cost 1e-5 stops it there.
+#: A scaled defect of 1e-5 is 0.1 m in position, well inside the plan
+#: checker's 1 m. The trust-region weight may not relax below 1e-3: at 2e-4 the
+#: steps grew past where the turning dynamics' linearization holds and PTR
+#: diverged. 40 RK4 substeps per (minutes-long) interval keep the turning
+#: dynamics accurate to millimetres.
+UGV_SETTINGS = ptr.Settings(
+    verbose=False, tol_cost=1e-5, tol_defect=1e-5, max_iterations=500, rk4_substeps=40, w_tr=1e-2, w_tr_min=1e-3
+)
 
 
 @dataclass(frozen=True)
@@ -160,17 +168,40 @@ def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> 
     return ptr.Guess(X=X, U=np.zeros((N + 1, 2)), s=s, p=np.zeros(0))
 
 
+#: Points inside every interval where the continuous-time constraints are
+#: imposed (speed bound, obstacle keep-outs, rendezvous sets during windows).
+BETWEEN_NODES = 3
+
+
+def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
+    """Inflation [m] of every obstacle so that the path between two constraint
+    points cannot cut into the true ellipse: a chord of length ``d`` between
+    points outside a convex set of smallest radius of curvature ``rho`` enters
+    it by at most the sagitta ``d^2 / (8 rho)``; ``d`` is the distance driven at
+    ``v_max`` over a nominal interval ``dt`` split by the points."""
+    if between_nodes == 0 or not scenario.obstacles:
+        return 0.0
+    d = scenario.ugv_v_max * dt / (between_nodes + 1)
+    rho = min(float(np.min(ob.semi_axes) ** 2 / np.max(ob.semi_axes)) for ob in scenario.obstacles)
+    return d**2 / (8 * rho) + 2.0
+
+
 def ugv_problem(
-    scenario: Scenario, law: RecoveryLaw, layout: WindowLayout | None = None, between_nodes: int = 0
+    scenario: Scenario,
+    law: RecoveryLaw,
+    layout: WindowLayout | None = None,
+    between_nodes: int = BETWEEN_NODES,
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
-    ``between_nodes`` points inside every interval also carry the obstacle
-    keep-outs and the speed bounds (on the integrated state), so that they hold
-    between the nodes too; 0 (for now the default) gives the paper's node-wise
-    (24). With 3 points PTR does not converge yet, neither from the scenario
-    guess nor from the node-wise optimum (whose path crosses obstacles and
-    whose speed reaches 54 m/s between the nodes): see the module docstring.
+    ``between_nodes`` points inside every interval carry the speed bound, the
+    obstacle keep-outs (inflated by :func:`obstacle_margin`) and, inside the
+    windows, the rendezvous sets (20), on the state integrated from the
+    interval's first node: the constraints then hold along the continuous
+    trajectory, not only at the nodes. ``between_nodes=0`` gives the paper's
+    node-wise (24)-(25), whose plans leave the bounds between the nodes.
+
+    The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
     """
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
@@ -189,10 +220,14 @@ def ugv_problem(
     node_rows = np.array(node_rows)
     target_rows = np.array(target_rows)
     target_pos = np.array(target_pos)
-    Lc = np.linalg.cholesky(law.P_c[:2, :2])  # P = Lc Lc^T
+    Pc = law.P_c[:2, :2]
+    Pe_n = law.P_e[:2, :2] / gamma_max
+    Lc = np.linalg.cholesky(Pc)  # P = Lc Lc^T
     # gamma is carried normalized, g = gamma / gamma_max in [0, 1], so every
     # number in these constraints is O(1).
-    Le = np.linalg.cholesky(law.P_e[:2, :2] / gamma_max)
+    Le = np.linalg.cholesky(Pe_n)
+    dt_ref = T_ref / N
+    margin = obstacle_margin(scenario, between_nodes, dt_ref)
 
     def dynamics(x, u, p, c):
         return jnp.array([
@@ -204,7 +239,7 @@ def ugv_problem(
 
     def keep_out(ob):
         cth, sth = math.cos(ob.angle), math.sin(ob.angle)
-        a, b = ob.semi_axes
+        a, b = ob.semi_axes + margin
         cx, cy = ob.center
 
         def fn(x, u, p, c):
@@ -215,14 +250,24 @@ def ugv_problem(
 
         return fn
 
+    def in_rendezvous_sets(cluster):
+        q = jnp.asarray(cluster.targets)
+        ids = np.asarray(cluster.target_ids)
+
+        def fn(x, u, p, c):
+            d = x[0:2] - q
+            vc = jnp.einsum("ji,ik,jk->j", d, Pc, d)
+            ve = jnp.einsum("ji,ik,jk->j", d, Pe_n, d)
+            return jnp.concatenate([vc - 1.0, ve - p[ids]])
+
+        return fn
+
     def constraints(v):
-        gamma = v.extra["gamma"]
+        gamma = v.p
         D = v.X[node_rows, 0:2] - target_pos
         cons = [
             cp.sum(cp.square(D @ Lc), axis=1) <= 1.0,
             cp.sum(cp.square(D @ Le), axis=1) <= gamma[target_rows],
-            gamma <= 1.0,
-            gamma >= 0,
         ]
         for k1, k2 in layout.windows:
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
@@ -232,16 +277,41 @@ def ugv_problem(
         return (
             scenario.w_time * v.tf
             + scenario.w_input * cp.sum_squares(v.U)
-            + scenario.w_gamma * cp.sum(v.extra["gamma"])
+            + scenario.w_gamma * cp.sum(v.p)
         ) / T_ref
 
     s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
     v_max = scenario.ugv_v_max
-    dt_ref = T_ref / N
+    # The guess's return budgets: the largest level over its window nodes.
+    g0 = np.zeros(n_targets)
+    lvl = np.einsum("ri,ik,rk->r", guess.X[node_rows, :2] - target_pos, Pe_n, guess.X[node_rows, :2] - target_pos)
+    np.maximum.at(g0, target_rows, lvl)
+    guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s, p=np.clip(g0, 0.0, 1.0))
+    continuous: tuple[ptr.NonconvexConstraint, ...] = ()
+    if between_nodes:
+        continuous = (
+            ptr.NonconvexConstraint(
+                name="speed_between_nodes",
+                fn=lambda x, u, p, c: jnp.array([x[3] - v_max, -x[3]]) / v_max,
+                at_nodes=False,  # the node bounds hold there
+                between_nodes=between_nodes,
+            ),
+            *(
+            ptr.NonconvexConstraint(
+                name=f"rendezvous_{c.index}",
+                fn=in_rendezvous_sets(c),
+                nodes=list(range(k1, k2 + 1)),
+                at_nodes=False,  # convex constraints at the window nodes
+                between_nodes=between_nodes,
+            )
+            for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True)
+            ),
+        )
     return ptr.Problem(
         name="ugv",
         nx=4,
         nu=2,
+        n_params=n_targets,
         N=N,
         dynamics=dynamics,
         guess=lambda c: guess,
@@ -252,6 +322,7 @@ def ugv_problem(
             np.array([-scenario.ugv_a_max, -scenario.ugv_steer_max]),
             np.array([scenario.ugv_a_max, scenario.ugv_steer_max]),
         ),
+        p_bounds=(np.zeros(n_targets), np.ones(n_targets)),
         initial_state=scenario.ugv_start,
         final_state=scenario.ugv_final,
         convex_cost=cost,
@@ -260,19 +331,7 @@ def ugv_problem(
             ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob), between_nodes=between_nodes)
             for i, ob in enumerate(scenario.obstacles)
         )
-        + (
-            (
-                ptr.NonconvexConstraint(
-                    name="speed_between_nodes",
-                    fn=lambda x, u, p, c: jnp.array([x[3] - v_max, -x[3]]) / v_max,
-                    at_nodes=False,  # the node bounds hold there
-                    between_nodes=between_nodes,
-                ),
-            )
-            if between_nodes
-            else ()
-        ),
-        extra_variables={"gamma": (n_targets,)},
+        + continuous,
         time_offset=scenario.T0,
         # Inputs act through intervals of minutes: a steering angle of
         # L / (v_max * dt) already turns the UGV by a radian over one interval,
@@ -284,5 +343,7 @@ def ugv_problem(
             s_center=s_max / 2,
             u_scale=np.array([scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref)]),
             u_center=np.zeros(2),
+            p_scale=np.full(n_targets, 0.5),
+            p_center=np.full(n_targets, 0.5),
         ),
     )

@@ -1,0 +1,129 @@
+"""The ``ptr-mission`` command.
+
+    ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
+    ptr-mission check SCENARIO PLAN
+
+``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
+reference scenario), shows the UGV's PTR iteration table and one line per
+sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
+figures and DIR/report.md, each file written beside and renamed into place.
+It ends with the independent check of the plan it wrote.
+
+Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
+but not converged, infeasible, or failing the check (plan.json is still
+written, with its status); 2 bad input (nothing is written).
+Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+DEFAULT_OUT = Path("out")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from problems.monitoring.uav import CASE_STUDY
+
+    parser = argparse.ArgumentParser(
+        prog="ptr-mission", description="Plan and check UGV + multi-UAV monitoring missions (PTR)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    plan = sub.add_parser("plan", help="plan a scenario: plan.json, figures, report.md")
+    plan.add_argument("scenario", nargs="?", default=str(CASE_STUDY),
+                      help="scenario TOML (default: the shipped reference scenario)")
+    plan.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default: out)")
+    plan.add_argument("--node-only", action="store_true",
+                      help="enforce the UGV's obstacles and speed bound at the nodes only (for comparison)")
+    plan.add_argument("--quiet", action="store_true", help="do not print the UGV iteration table")
+    check = sub.add_parser("check", help="check a plan file independently against its scenario")
+    check.add_argument("scenario", help="scenario TOML")
+    check.add_argument("plan", help="plan.json")
+    return parser
+
+
+def _sortie_line(s) -> str:
+    rec = "optimized" if s.recovery.optimized else "linear law"
+    return (
+        f"  target {s.target:2d} (cluster {s.cluster}, UAV {s.uav}): t_l {s.launch.t_l:7.1f}  t_b {s.launch.t_b:7.1f}"
+        f"  t_e {s.recovery.t_e:7.1f}  t_r {s.recovery.t_r:7.1f}  monitoring {s.monitoring:6.1f} s"
+        f" (linear {s.monitoring_linear:6.1f} s)  recovery {rec}, launch {s.launch.message}"
+    )
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from problems.monitoring.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as err:
+        print(f"ptr-mission: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"ptr-mission: --out {out}: exists and is not a folder", file=sys.stderr)
+        return 2
+
+    from problems.monitoring.mission import plan_mission
+    from problems.monitoring.plan_file import write_atomically, write_plan
+    from problems.monitoring.report import render_report
+
+    print(f"Planning {scenario.name} ({scenario.source}): {len(scenario.clusters)} clusters, "
+          f"{len(scenario.targets)} targets, {len(scenario.obstacles)} obstacles, N = {scenario.N}", flush=True)
+    mission = plan_mission(
+        scenario,
+        verbose=not args.quiet,
+        on_sortie=lambda s: print(_sortie_line(s), flush=True),
+        between_nodes=0 if args.node_only else None,
+    )
+    ugv = mission.ugv.result
+    print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {ugv.iterations} iterations", flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = write_plan(out / "plan.json", mission)
+    figures = _figures(scenario, plan, out)
+    check_text, check_ok = _check(scenario, plan)
+    if check_text is not None:
+        print(check_text, flush=True)
+    report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
+    write_atomically(out / "report.md", report)
+    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f" and {len(figures)} figures" if figures else ""))
+    ok = plan["status"] == "converged" and check_ok is not False
+    return 0 if ok else 1
+
+
+def _figures(scenario, plan, out: Path) -> list[str]:
+    """Draw the mission figures (if the figures module is there)."""
+    try:
+        from problems.monitoring.figures import write_figures
+    except ImportError:
+        return []
+    return [Path(p).name for p in write_figures(scenario, plan, out)]
+
+
+def _check(scenario, plan) -> tuple[str | None, bool | None]:
+    try:
+        from problems.monitoring.check import check_plan, format_report
+    except ImportError:
+        return None, None
+    report = check_plan(scenario, plan)
+    return format_report(report), report.ok
+
+
+def _check_command(args: argparse.Namespace) -> int:
+    from problems.monitoring.check import main_check
+
+    return main_check(args.scenario, args.plan)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "plan":
+        return _plan(args)
+    return _check_command(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""The markdown report of a planned mission."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from problems.monitoring.scenario import Scenario
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def render_report(
+    scenario: Scenario,
+    plan: dict[str, Any],
+    *,
+    figures: Sequence[str] = (),
+    check_text: str | None = None,
+    check_ok: bool | None = None,
+) -> str:
+    """The report: outcome, UGV solve, windows, sorties with monitoring times
+    (optimized and linear-law plans), the independent check, the figures."""
+    ugv = plan["solver"]["ugv"]
+    mon = plan.get("monitoring", {})
+    out = [
+        f"# Mission plan: {plan['scenario']}",
+        "",
+        f"Scenario file: `{scenario.source}`",
+        "",
+        f"- **Status:** {plan['status']} (UGV problem: {ugv.get('status', '')})",
+        f"- **Completion time T_f:** {plan['T_f']:.1f} s ({(plan['T_f'] - scenario.T0) / 60:.1f} min)",
+        f"- **Total monitoring time:** {mon.get('total_s', float('nan')):.1f} s optimized (28)/(29), "
+        f"{mon.get('total_linear_s', float('nan')):.1f} s with the linear law (27)",
+        f"- **UGV PTR:** {ugv['iterations']} iterations, {ugv['time_s']:.2f} s solving, "
+        f"{ugv['compile_s']:.2f} s compiling",
+        f"- **Reachable set:** T_rec = {plan['reachable_set']['T_rec']:.2f} s",
+    ]
+    if check_text is not None:
+        verdict = "passed" if check_ok else "FAILED"
+        out += [f"- **Independent check:** {verdict}"]
+    timings = plan.get("timings", {})
+    if timings:
+        out += ["- **Wall time:** " + ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in timings.items())]
+    out += ["", "## Rendezvous windows", ""]
+    rows = []
+    for w in plan["windows"]:
+        rows.append([
+            w["cluster"], ", ".join(map(str, w["targets"])), f"{w['k1']}-{w['k2']}", f"{w['t1']:.1f}",
+            f"{w['t2']:.1f}", f"{w['t2'] - w['t1']:.1f}", ", ".join(f"{g:.0f}" for g in w["gamma"]),
+        ])
+    out.append(_table(["cluster", "targets", "nodes", "t1 [s]", "t2 [s]", "t2-t1 [s]", "gamma_e"], rows))
+    out += ["", "## Sorties", "",
+            "Monitoring = t_e - t_b. *Linear* is the same sortie with the linear-law recovery (27), "
+            "which leaves at t_r - T_rec.", ""]
+    rows = []
+    for s in plan["sorties"]:
+        rows.append([
+            s["target"], s["cluster"], s["uav"], f"{s['t_l']:.1f}", f"{s['t_b']:.1f}", f"{s['t_e']:.1f}",
+            f"{s['t_r']:.1f}", f"{s.get('monitoring_s', s['t_e'] - s['t_b']):.1f}",
+            f"{s.get('monitoring_linear_s', float('nan')):.1f}", f"{s['launch']['energy']:.0f}",
+            f"{s['recovery']['energy']:.0f}", f"{s.get('gamma', float('nan')):.0f}",
+            "optimized" if s.get("recovery_optimized") else "linear law",
+            s.get("launch_message", ""),
+        ])
+    out.append(_table(
+        ["target", "cluster", "UAV", "t_l", "t_b", "t_e", "t_r", "monitoring [s]", "linear [s]",
+         "launch E", "recovery E", "gamma", "recovery", "launch"],
+        rows,
+    ))
+    notes = [s for s in plan["sorties"] if not s.get("recovery_optimized", True)]
+    if notes:
+        out += ["", "Recoveries on the linear law:", ""]
+        out += [f"- target {s['target']}: {s.get('recovery_message', '')}" for s in notes]
+    if check_text is not None:
+        out += ["", "## Independent check", "", "```", check_text.rstrip(), "```"]
+    if figures:
+        out += ["", "## Figures", ""]
+        out += [f"![{name}]({name})" for name in figures]
+    return "\n".join(out) + "\n"
