@@ -69,6 +69,12 @@ class Settings:
         tr_model_error: the relative linearization error (the defect after a
             step that the virtual control does not account for, over the step;
             scaled) above which the weight is stiffened.
+        tr_inputs_by_interval: weigh each node's input step in the trust
+            region by how long it acts, ``(s_{k-1} + s_k) / (2 mean(s))`` of
+            the reference (free per-interval time only): an input next to
+            short intervals barely moves the trajectory and should not be held
+            back like one acting over long intervals. For meshes whose interval
+            lengths differ by orders of magnitude.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
@@ -93,6 +99,7 @@ class Settings:
     tr_crawl_cosine: float = 0.8
     tr_crawl_ratio: float = 0.8
     tr_model_error: float = 0.1
+    tr_inputs_by_interval: bool = False
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -123,8 +130,9 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float in (0, 1), got {value!r}")
         if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
             raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
-        if not isinstance(self.adapt_w_tr, bool):
-            raise ValueError(f"Settings.adapt_w_tr must be a bool, got {self.adapt_w_tr!r}")
+        for name in ("adapt_w_tr", "tr_inputs_by_interval"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):
             raise ValueError(
                 f"Settings.solver must be a ConvexSolver ({', '.join(s.name for s in ConvexSolver)}), "

@@ -152,7 +152,12 @@ class Solver:
 
         for it in range(1, settings.max_iterations + 1):
             t_it = time.perf_counter()
-            sub.update(model, *ref_h, values, w_tr)
+            u_weight = (
+                input_weights(ref.s)
+                if settings.tr_inputs_by_interval and problem.time_mode is TimeMode.FREE_PER_INTERVAL
+                else None
+            )
+            sub.update(model, *ref_h, values, w_tr, u_weight)
             t_solve0 = time.perf_counter()
             sol = sub.solve()
             t_solve = time.perf_counter() - t_solve0
@@ -237,6 +242,15 @@ class Solver:
             f"{status.label} after {result.iterations} iterations in {1e3 * t_total:.1f} ms: {message}"
         )
         return result
+
+
+def input_weights(s: np.ndarray) -> np.ndarray:
+    """``[N+1]``: how long each node's input acts, ``(s_{k-1} + s_k) / 2``
+    (one interval at the ends), over the mean interval
+    (``Settings.tr_inputs_by_interval``)."""
+    s = np.asarray(s, float)
+    padded = np.concatenate([[s[0]], s, [s[-1]]])
+    return 0.5 * (padded[:-1] + padded[1:]) / np.mean(s)
 
 
 def _adapt_weight(

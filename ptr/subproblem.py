@@ -95,6 +95,10 @@ class Subproblem:
         self.sqrt_w_tr = cp.Parameter(nonneg=True, name="sqrt_w_tr", value=np.sqrt(settings.w_tr))
         self.Xw_ref = cp.Parameter((N + 1, nx), name="x_hat_ref_w")
         self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
+        # sqrt of the trust-region weight of each node's input (w_tr, or
+        # w_tr times a per-node factor with Settings.tr_inputs_by_interval).
+        self.sqrt_w_u = cp.Parameter((N + 1, nu), nonneg=True, name="sqrt_w_u",
+                                     value=np.full((N + 1, nu), np.sqrt(settings.w_tr)))
         self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
         self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
 
@@ -207,7 +211,10 @@ class Subproblem:
         vb_terms = [cp.sum(z) if kind is ConstraintKind.INEQUALITY else cp.norm1(z) for z, kind in self.buffers]
         self.vb_expr = cp.sum(cp.hstack(vb_terms)) if vb_terms else cp.Constant(0.0)
         w = self.sqrt_w_tr
-        tr_terms = [cp.sum_squares(w * self.Xh - self.Xw_ref), cp.sum_squares(w * self.Uh - self.Uw_ref)]
+        tr_terms = [
+            cp.sum_squares(w * self.Xh - self.Xw_ref),
+            cp.sum_squares(cp.multiply(self.sqrt_w_u, self.Uh) - self.Uw_ref),
+        ]
         if problem.time_mode is not TimeMode.FIXED:
             tr_terms.append(cp.sum_squares(w * self.sh - self.sw_ref))
         if n_p:
@@ -248,8 +255,10 @@ class Subproblem:
         ph_ref: np.ndarray,
         constants: dict[str, np.ndarray],
         w_tr: float,
+        u_weight: np.ndarray | None = None,
     ) -> None:
-        """Load one iteration's parameter values (no recompilation)."""
+        """Load one iteration's parameter values (no recompilation);
+        ``u_weight[N+1]`` multiplies the trust-region weight of each node's input."""
         self.dyn_coeff.value = np.asarray(model.dyn_coeff)
         self.dyn_offset.value = np.asarray(model.dyn_offset)
         for G, g0, field_name, i in self.con_groups:
@@ -259,7 +268,7 @@ class Subproblem:
         for Gc, c0, lin in zip(self.cost_coeff, self.cost_offset, model.costs, strict=True):
             Gc.value = np.asarray(lin.coeff)
             c0.value = np.asarray(lin.offset)
-        self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref)
+        self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref, u_weight)
         sc = self.scaling
         self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
         self.ref.U.value = Uh_ref * sc.u_scale + sc.u_center
@@ -270,13 +279,23 @@ class Subproblem:
             param.value = constants[name]
 
     def set_trust_region(
-        self, w_tr: float, Xh_ref: np.ndarray, Uh_ref: np.ndarray, sh_ref: np.ndarray, ph_ref: np.ndarray
+        self,
+        w_tr: float,
+        Xh_ref: np.ndarray,
+        Uh_ref: np.ndarray,
+        sh_ref: np.ndarray,
+        ph_ref: np.ndarray,
+        u_weight: np.ndarray | None = None,
     ) -> None:
         """Set the trust-region weight and centre (scaled reference)."""
         w = float(np.sqrt(w_tr))
         self.sqrt_w_tr.value = w
         self.Xw_ref.value = w * Xh_ref
-        self.Uw_ref.value = w * Uh_ref
+        wu = np.full(Uh_ref.shape, w)
+        if u_weight is not None:
+            wu = wu * np.sqrt(np.asarray(u_weight, float))[:, None]
+        self.sqrt_w_u.value = wu
+        self.Uw_ref.value = wu * Uh_ref
         self.sw_ref.value = w * sh_ref
         if self.pw_ref is not None:
             self.pw_ref.value = w * ph_ref

@@ -49,11 +49,12 @@ class RecoveryPlan:
     """One recovery sortie.
 
     Attributes:
-        trajectory: the flight from departure to rendezvous.
+        trajectory: the flight from departure to rendezvous (for (27), its
+            held-input form :func:`held_linear_recovery`).
         t_e: departure time (``t~_e`` when optimized); t_r: rendezvous time.
         energy: energy spent by ``t_r``.
         optimized: True when the PTR solution (28) is used, False for (27).
-        linear: the linear-law flight (27), always computed (the backup).
+        linear: the linear-law flight (27) in closed form, always computed.
         message: why the linear law is used, or the solver's status.
         iterations: PTR iterations (0 when not optimized).
     """
@@ -78,6 +79,44 @@ def linear_recovery(law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray, t_r: flo
     E = dx0 @ law.P_e @ dx0 - np.einsum("ni,ij,nj->n", dX, law.P_e, dX)
     X = dX + np.concatenate([np.asarray(p_r, float), np.zeros(2)])
     return UavTrajectory(t=t_r - law.T_rec + tau, X=X, U=U, E=E)
+
+
+def held_linear_recovery(
+    law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray, t_r: float, n: int = 801
+) -> UavTrajectory:
+    """The linear law (27) as a flight with first-order-hold inputs: the plan
+    file's form of the backup, whose held inputs reproduce its states exactly.
+
+    With ``u_k = K dx_k`` at ``n`` instants ``h`` apart and the double
+    integrator's exact FOH step ``dx_{k+1} = Phi dx_k + G0 u_k + G1 u_{k+1}``,
+    the closed loop is ``dx_{k+1} = (I - G1 K)^-1 (Phi + G0 K) dx_k``: the
+    sampled law, O(h^2) from the continuous (27). Its energy (5) is integrated
+    exactly along the held flight (3-point Gauss-Legendre per interval: the rate
+    is a quartic in time there).
+    """
+    uav = law.uav
+    h = law.T_rec / (n - 1)
+    I2, Z2 = np.eye(2), np.zeros((2, 2))
+    Phi = np.block([[I2, h * I2], [Z2, I2]])
+    G0 = np.vstack([h**2 / 3 * I2, h / 2 * I2])
+    G1 = np.vstack([h**2 / 6 * I2, h / 2 * I2])
+    step = np.linalg.solve(np.eye(4) - G1 @ law.K, Phi + G0 @ law.K)
+    dX = np.empty((n, 4))
+    dX[0] = np.concatenate([np.asarray(p_m, float) - np.asarray(p_r, float), np.zeros(2)])
+    for k in range(n - 1):
+        dX[k + 1] = step @ dX[k]
+    U = dX @ law.K.T
+    # Energy: v(t) = v_k + u_k t + (u_{k+1} - u_k) t^2 / (2h) on each interval.
+    nodes, weights = np.polynomial.legendre.leggauss(3)
+    t = 0.5 * h * (nodes + 1.0)
+    u0, u1, v0 = U[:-1, None, :], U[1:, None, :], dX[:-1, None, 2:]
+    tt = t[None, :, None]
+    u = u0 + (u1 - u0) * tt / h
+    v = v0 + u0 * tt + (u1 - u0) * tt**2 / (2 * h)
+    rate = uav.c2 * np.sum(v**2, axis=2) + uav.c1 * np.sum(u**2, axis=2)
+    E = np.concatenate([[0.0], np.cumsum(0.5 * h * rate @ weights)])
+    X = dX + np.concatenate([np.asarray(p_r, float), np.zeros(2)])
+    return UavTrajectory(t=t_r - law.T_rec + np.linspace(0.0, law.T_rec, n), X=X, U=U, E=E)
 
 
 def linear_recovery_energy(law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray) -> float:
@@ -196,7 +235,8 @@ class RecoveryPlanner:
             )
         linear = linear_recovery(law, p_m, p_r, t_r)
         e_lin = float(linear.E[-1])
-        fallback = RecoveryPlan(linear, t_r - law.T_rec, t_r, e_lin, False, linear, "", 0)
+        held = held_linear_recovery(law, p_m, p_r, t_r)
+        fallback = RecoveryPlan(held, t_r - law.T_rec, t_r, float(held.E[-1]), False, linear, "", 0)
         result = self.solver.solve(constants={"dp0": p_m - p_r, "energy_cap": np.array(min(gamma, e_lin))})
         if not result.converged:
             message = f"PTR did not converge ({result.status.label}): using the linear law (27)"

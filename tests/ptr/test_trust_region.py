@@ -56,3 +56,30 @@ def test_converges_from_starting_weights_over_four_decades(w_tr: float) -> None:
     result = ptr.Solver(problem, ptr.Settings(w_tr=w_tr, verbose=False)).solve()
     assert result.converged, result.message
     assert result.tf == pytest.approx(3.449490, rel=0.01)
+
+
+def test_input_weights_follow_the_intervals_each_input_acts_over() -> None:
+    from ptr.solver import input_weights
+
+    np.testing.assert_allclose(input_weights(np.array([1.0, 3.0])), [0.5, 1.0, 1.5])
+    np.testing.assert_allclose(input_weights(np.full(5, 7.0)), np.ones(6))
+
+
+def test_interval_weighted_input_trust_region_reaches_the_same_optimum() -> None:
+    """Minimum-time double integrator on a per-interval mesh, with and without
+    ``tr_inputs_by_interval``: both reach the bang-bang optimum t_f = 2."""
+    from problems.min_time_double_integrator import make
+
+    problem = make(N=30, time_mode=ptr.TimeMode.FREE_PER_INTERVAL)
+    plain = ptr.Solver(problem, ptr.Settings(verbose=False, max_iterations=200)).solve()
+    weighted = ptr.Solver(
+        problem, ptr.Settings(verbose=False, max_iterations=200, tr_inputs_by_interval=True)
+    ).solve()
+    assert plain.converged and weighted.converged, (plain.message, weighted.message)
+    assert plain.tf == pytest.approx(2.0, rel=2e-3)
+    assert weighted.tf == pytest.approx(2.0, rel=2e-3)
+
+
+def test_tr_inputs_by_interval_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="tr_inputs_by_interval"):
+        ptr.Settings(tr_inputs_by_interval=1)

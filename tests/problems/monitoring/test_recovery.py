@@ -102,10 +102,45 @@ def test_falls_back_to_the_linear_law_when_ptr_does_not_converge(law) -> None:
     plan = planner.plan(P_M, border_point(law, [1.0, 0.0]), 1000.0, GAMMA)
     assert not plan.optimized
     assert "linear law (27)" in plan.message
-    assert plan.trajectory is plan.linear
+    # The plan's flight is the held-input form of (27), ending where (27) ends.
+    assert plan.trajectory.t[0] == pytest.approx(1000.0 - law.T_rec) and plan.trajectory.t[-1] == 1000.0
+    np.testing.assert_allclose(plan.trajectory.X[-1], plan.linear.X[-1], atol=0.05)
+    assert plan.energy == plan.trajectory.E[-1] <= GAMMA
     assert plan.t_e == pytest.approx(1000.0 - law.T_rec)
 
 
 def test_rendezvous_outside_R_K_is_refused(law, planner) -> None:
     with pytest.raises(ValueError, match="outside R_K"):
         planner.plan(P_M, border_point(law, [1.0, 0.0], frac=1.05), 1000.0, GAMMA)
+
+
+def test_held_linear_recovery_is_reproduced_by_its_own_held_inputs(law) -> None:
+    """The backup as the plan file stores it: flying its first-order-hold
+    inputs open loop (SciPy) reproduces its states, it ends inside the
+    rendezvous set, and from the border of R_K it stays within gamma."""
+    from scipy.integrate import solve_ivp
+
+    from problems.monitoring.recovery import held_linear_recovery
+
+    gamma = law.uav.gamma_max
+    p_r = law.border_point(P_M, gamma, [1.0, 0.35], frac=1.0 - 1e-6)
+    traj = held_linear_recovery(law, P_M, p_r, t_r=1000.0)
+    x = traj.X[0].copy()
+    energy = 0.0
+    for k in range(len(traj.t) - 1):
+        t0, t1 = traj.t[k], traj.t[k + 1]
+        u0, u1 = traj.U[k], traj.U[k + 1]
+
+        def rhs(t, z, t0=t0, t1=t1, u0=u0, u1=u1):
+            u = u0 + (u1 - u0) * (t - t0) / (t1 - t0)
+            return np.concatenate([z[2:4], u, [law.uav.c2 * z[2:4] @ z[2:4] + law.uav.c1 * u @ u]])
+
+        sol = solve_ivp(rhs, (t0, t1), np.concatenate([x, [energy]]), rtol=1e-11, atol=1e-9)
+        x, energy = sol.y[:4, -1], sol.y[4, -1]
+        np.testing.assert_allclose(x, traj.X[k + 1], atol=1e-5)
+    assert energy == pytest.approx(traj.E[-1], rel=1e-8)
+    assert traj.E[-1] <= gamma
+    dx = traj.X[-1] - np.concatenate([p_r, np.zeros(2)])
+    assert law.V_c(dx) <= law.uav.epsilon
+    assert np.max(np.linalg.norm(traj.X[:, 2:], axis=1)) <= law.uav.v_max
+    assert np.max(np.linalg.norm(traj.U, axis=1)) <= law.uav.a_max
