@@ -122,6 +122,9 @@ def _linearize_between(
     def packed(z: jax.Array) -> jax.Array:
         x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
         s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
+        if con.per_interval:
+            value = con.fn(x_k, u_k, u_next, s_k, p_, c)
+            return jnp.atleast_1d(jnp.asarray(value, dtype=jnp.float64)) / con.scale
         values = []
         for tau in taus:
             x = foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, max(2, round(substeps * tau)), tau)
@@ -152,7 +155,7 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
     Dn = jnp.concatenate([sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.p_scale)])
     cn = jnp.concatenate([cx, jnp.asarray(scaling.u_center), jnp.asarray(scaling.p_center)])
     con_nodes = [
-        np.asarray(problem.node_indices(con)) if con.at_nodes else np.zeros(0, dtype=int)
+        np.asarray(problem.node_indices(con)) if con.on_nodes else np.zeros(0, dtype=int)
         for con in problem.nonconvex_constraints
     ]
     con_intervals = [np.asarray(problem.interval_indices(con)) for con in problem.nonconvex_constraints]
@@ -177,7 +180,7 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
         )
         interval_constraints = tuple(
             _linearize_between(problem, con, fn, Z[idx], Z_hat[idx], Dz, c, substeps)
-            if con.between_nodes > 0 and idx.size
+            if con.on_intervals > 0 and idx.size
             else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Z.shape[1])), jnp.zeros(0))
             for con, fn, idx in zip(problem.nonconvex_constraints, con_fns, con_intervals, strict=True)
         )

@@ -86,6 +86,12 @@ class NonconvexConstraint:
             constraint then holds between the nodes too, not only at them.
         at_nodes: impose it at the nodes themselves (``False`` for a
             constraint that the node bounds already cover).
+        per_interval: ``fn`` is then ``(x_k, u_k, u_{k+1}, s_k, p, c)``: a
+            function of an interval's first node, both its inputs and its
+            duration, imposed once on every interval whose two end nodes are
+            in ``nodes`` (e.g. a Bernstein coefficient of a polynomial state,
+            which bounds it over the whole interval); ``between_nodes`` and
+            ``at_nodes`` do not apply.
     """
 
     fn: ConstFn
@@ -95,6 +101,18 @@ class NonconvexConstraint:
     scale: float = 1.0
     between_nodes: int = 0
     at_nodes: bool = True
+    per_interval: bool = False
+
+    @property
+    def on_nodes(self) -> bool:
+        """Imposed at the nodes themselves."""
+        return self.at_nodes and not self.per_interval
+
+    @property
+    def on_intervals(self) -> int:
+        """Rows per interval and output: ``between_nodes``, or 1 for a
+        ``per_interval`` constraint."""
+        return 1 if self.per_interval else self.between_nodes
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -269,7 +287,11 @@ class Problem:
                     f"Problem {self.name!r}: constraint {con.name!r} needs between_nodes >= 0, "
                     f"got {con.between_nodes!r}"
                 )
-            if not con.at_nodes and con.between_nodes == 0:
+            if con.per_interval and con.between_nodes:
+                raise ValueError(
+                    f"Problem {self.name!r}: constraint {con.name!r} is per_interval: between_nodes does not apply"
+                )
+            if not con.at_nodes and con.between_nodes == 0 and not con.per_interval:
                 raise ValueError(f"Problem {self.name!r}: constraint {con.name!r} is imposed nowhere")
             nodes = _as_nodes(con.nodes, self.N + 1)
             if nodes.size == 0 or nodes.min() < 0 or nodes.max() > self.N:
@@ -283,7 +305,8 @@ class Problem:
 
     def interval_indices(self, con: NonconvexConstraint) -> np.ndarray:
         """The intervals ``k`` (nodes ``k`` and ``k + 1`` both in the constraint's
-        nodes) where a constraint with ``between_nodes > 0`` is also imposed."""
+        nodes) where a constraint with ``between_nodes > 0`` (or ``per_interval``)
+        is also imposed."""
         nodes = set(self.node_indices(con).tolist())
         return np.array([k for k in range(self.N) if k in nodes and k + 1 in nodes], dtype=int)
 

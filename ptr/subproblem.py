@@ -150,11 +150,11 @@ class Subproblem:
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
         for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self._output_sizes(), strict=True)):
             parts = []
-            if con.at_nodes:
+            if con.on_nodes:
                 parts.append(("constraints", problem.node_indices(con), m, Zn, nzn, "nodes"))
-            if con.between_nodes > 0 and problem.interval_indices(con).size:
+            if con.on_intervals > 0 and problem.interval_indices(con).size:
                 parts.append(
-                    ("interval_constraints", problem.interval_indices(con), m * con.between_nodes, Z, nz, "between")
+                    ("interval_constraints", problem.interval_indices(con), m * con.on_intervals, Z, nz, "between")
                 )
             for field_name, rows_of, per_row, V, width, tag in parts:
                 R = rows_of.size * per_row
@@ -237,7 +237,11 @@ class Subproblem:
         u = jnp.asarray(self.scaling.u_center)
         p = jnp.asarray(self.scaling.p_center)
         c = {k: jnp.asarray(v) for k, v in pb.constant_values().items()}
-        return [int(np.size(con.fn(x, u, p, c))) for con in pb.nonconvex_constraints]
+        s = jnp.asarray(self.scaling.s_center)
+        return [
+            int(np.size(con.fn(x, u, u, s, p, c) if con.per_interval else con.fn(x, u, p, c)))
+            for con in pb.nonconvex_constraints
+        ]
 
     def compile(self) -> None:
         """Canonicalize once now (CVXPY caches it), so solves start warm."""

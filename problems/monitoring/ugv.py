@@ -9,25 +9,31 @@
         (p_k - p_m^j)^T P_c,pp (p_k - p_m^j) <= 1,
         (p_k - p_m^j)^T P_e,pp (p_k - p_m^j) <= gamma_e^(j) <= gamma_max     (25)
     cost (26a): w_t sum s_k + w_u sum u_k^T u_k + w_gamma sum gamma_e^(j) / gamma_max
-    (the extra variable ``gamma`` of the problem is gamma_e / gamma_max)
+    (the static parameters ``p`` of the problem are gamma_e / gamma_max)
 
 The rendezvous constraints are convex in (p_k, gamma) and are passed to the
-subproblem as such (vectorized over all window nodes and targets). The cost is
-divided by the guess's duration so that it is O(1); that does not move the
-optimum. This module enforces the constraints at the nodes (the paper's
-(24)-(25)); optionally also at points inside every interval for the
-obstacles and the speed bound (not converging yet); the rendezvous sets
-between window nodes are not enforced.
+subproblem as such at the window nodes (vectorized over all window nodes and
+targets). The cost is divided by the guess's duration so that it is O(1);
+that does not move the optimum.
 
-Status: WORK IN PROGRESS. With node-wise constraints PTR converges on the
-reference scenario (about 140 iterations, most of them in a flat tail near
-the optimum), but that plan is not drivable: between its nodes the FOH
-acceleration takes the speed to 54 m/s (and below 0) and the path crosses
-obstacles, as the mission issue warns. Between-node enforcement (the
-``between_nodes`` option) does not converge yet; the guess would have to be
-dynamically consistent (e.g. simulated with a path-following law) for the
-integrated states between the nodes to mean anything from the first
-iteration. The mission pipeline that uses this plan is not built.
+Between the nodes (DESIGN.md: intervals are minutes long against the UGV's
+seconds-long dynamics), by default:
+
+* the speed bound holds on the whole interval exactly: under FOH acceleration
+  the speed is a quadratic in time whose middle Bernstein coefficient
+  ``v_k + s_k a_k / 2`` is bounded to ``[0, v_max]`` (a per-interval
+  constraint, linearized in ``(v_k, a_k, s_k)``);
+* the obstacle keep-outs hold at ``BETWEEN_NODES`` points inside every
+  interval on the integrated state, against ellipses inflated by the largest
+  chord sagitta between those points (:func:`obstacle_margin`); intervals
+  outside windows are capped in length so that the margin is bounded;
+* during each window, every target's rendezvous set (20) holds at the same
+  points (``gamma_e`` is the problem's static parameter vector, so these
+  constraints can use it).
+
+``between_nodes=0`` gives the paper's node-wise (24)-(25) for comparison; its
+plans leave the speed bound, the obstacles and the rendezvous sets between
+the nodes.
 """
 
 from __future__ import annotations
@@ -55,7 +61,14 @@ from problems.monitoring.scenario import Scenario
 #: diverged. 40 RK4 substeps per (minutes-long) interval keep the turning
 #: dynamics accurate to millimetres.
 UGV_SETTINGS = ptr.Settings(
-    verbose=False, tol_cost=1e-5, tol_defect=1e-5, max_iterations=500, rk4_substeps=40, w_tr=1e-2, w_tr_min=1e-3
+    verbose=False,
+    tol_cost=1e-5,
+    tol_defect=1e-5,
+    max_iterations=500,
+    rk4_substeps=40,
+    w_tr=1e-2,
+    w_tr_min=1e-3,
+    tr_inputs_by_interval=True,
 )
 
 
@@ -170,7 +183,7 @@ def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> 
 
 #: Points inside every interval where the continuous-time constraints are
 #: imposed (speed bound, obstacle keep-outs, rendezvous sets during windows).
-BETWEEN_NODES = 3
+BETWEEN_NODES = 7
 
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
@@ -178,7 +191,7 @@ def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
     points cannot cut into the true ellipse: a chord of length ``d`` between
     points outside a convex set of smallest radius of curvature ``rho`` enters
     it by at most the sagitta ``d^2 / (8 rho)``; ``d`` is the distance driven at
-    ``v_max`` over a nominal interval ``dt`` split by the points."""
+    ``v_max`` over the longest interval ``dt`` split by the points."""
     if between_nodes == 0 or not scenario.obstacles:
         return 0.0
     d = scenario.ugv_v_max * dt / (between_nodes + 1)
@@ -191,13 +204,15 @@ def ugv_problem(
     law: RecoveryLaw,
     layout: WindowLayout | None = None,
     between_nodes: int = BETWEEN_NODES,
+    accel_scale: float | None = None,
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
-    ``between_nodes`` points inside every interval carry the speed bound, the
-    obstacle keep-outs (inflated by :func:`obstacle_margin`) and, inside the
-    windows, the rendezvous sets (20), on the state integrated from the
-    interval's first node: the constraints then hold along the continuous
+    ``between_nodes`` points inside every interval carry the obstacle
+    keep-outs (inflated by :func:`obstacle_margin`) and, inside the windows,
+    the rendezvous sets (20), on the state integrated from the interval's
+    first node; the speed bound holds on whole intervals through its
+    Bernstein coefficient: the constraints then hold along the continuous
     trajectory, not only at the nodes. ``between_nodes=0`` gives the paper's
     node-wise (24)-(25), whose plans leave the bounds between the nodes.
 
@@ -227,7 +242,14 @@ def ugv_problem(
     # number in these constraints is O(1).
     Le = np.linalg.cholesky(Pe_n)
     dt_ref = T_ref / N
-    margin = obstacle_margin(scenario, between_nodes, dt_ref)
+    # Intervals outside the windows are at most ``s_cap`` long, which bounds
+    # the distance between constraint points and so the obstacles' margin.
+    in_window = np.zeros(N, bool)
+    for k1, k2 in layout.windows:
+        in_window[k1:k2] = True
+    free = np.flatnonzero(~in_window)
+    s_cap = max(2.0 * dt_ref, 1.1 * float(np.max(guess.s[free])))
+    margin = obstacle_margin(scenario, between_nodes, s_cap)
 
     def dynamics(x, u, p, c):
         return jnp.array([
@@ -271,6 +293,8 @@ def ugv_problem(
         ]
         for k1, k2 in layout.windows:
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
+        if between_nodes:
+            cons.append(v.s[free] <= s_cap)
         return cons
 
     def cost(v):
@@ -290,11 +314,15 @@ def ugv_problem(
     continuous: tuple[ptr.NonconvexConstraint, ...] = ()
     if between_nodes:
         continuous = (
+            # Under FOH acceleration the speed is quadratic on an interval, with
+            # Bernstein coefficients v_k, v_k + s_k a_k / 2, v_{k+1}; the node
+            # bounds hold the outer two, and [0, v_max] on the middle one holds
+            # the speed there over the whole interval (convex hull property).
             ptr.NonconvexConstraint(
                 name="speed_between_nodes",
-                fn=lambda x, u, p, c: jnp.array([x[3] - v_max, -x[3]]) / v_max,
-                at_nodes=False,  # the node bounds hold there
-                between_nodes=between_nodes,
+                fn=lambda x, u, u_next, s, p, c: jnp.array([x[3] + 0.5 * s * u[0] - v_max, -x[3] - 0.5 * s * u[0]])
+                / v_max,
+                per_interval=True,
             ),
             *(
             ptr.NonconvexConstraint(
@@ -341,7 +369,7 @@ def ugv_problem(
         scaling=ptr.Scaling(
             s_scale=s_max / 2,
             s_center=s_max / 2,
-            u_scale=np.array([scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref)]),
+            u_scale=np.array([accel_scale or scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref)]),
             u_center=np.zeros(2),
             p_scale=np.full(n_targets, 0.5),
             p_center=np.full(n_targets, 0.5),

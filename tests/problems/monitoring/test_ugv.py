@@ -1,6 +1,6 @@
-"""The UGV problem (26), node-wise (work in progress: between-node enforcement
-is not built yet): window layout, guess, build, and the converged reference
-plan checked independently at its nodes and by SciPy re-integration."""
+"""The UGV problem (26) with its constraints along the continuous trajectory:
+window layout, guess, build, and the converged reference plan checked
+independently at its nodes and, by dense SciPy integration, between them."""
 
 from __future__ import annotations
 
@@ -8,9 +8,17 @@ import numpy as np
 import pytest
 
 import ptr
+from problems.monitoring.mission import integrate_interval
 from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
-from problems.monitoring.ugv import UGV_SETTINGS, rendezvous_points, ugv_guess, ugv_problem, window_layout
+from problems.monitoring.ugv import (
+    UGV_SETTINGS,
+    obstacle_margin,
+    rendezvous_points,
+    ugv_guess,
+    ugv_problem,
+    window_layout,
+)
 from ptr.propagate import propagate
 
 
@@ -57,13 +65,26 @@ def test_problem_builds_as_one_dpp_subproblem(scenario, law) -> None:
     assert solver.subproblem.cvx.is_dpp()
     result = solver.solve()
     assert result.iterations == 2 and result.history[0].subproblem.usable
-    assert result.extra["gamma"].shape == (18,)
+    assert result.p.shape == (18,)  # gamma_e / gamma_max per target
 
 
-def test_reference_plan_converges_and_holds_at_the_nodes(scenario, law) -> None:
+def test_obstacle_margin_bounds_the_sagitta(scenario) -> None:
+    assert obstacle_margin(scenario, 0, 300.0) == 0.0
+    # 7 points in a 300 s interval at 10 m/s: chords of 375 m; the sharpest
+    # obstacle end has radius 600^2 / 1200 = 300 m: sagitta 375^2 / 2400.
+    assert obstacle_margin(scenario, 7, 300.0) == pytest.approx(375.0**2 / (8 * 300.0) + 2.0)
+
+
+@pytest.fixture(scope="module")
+def reference(scenario, law):
     layout = window_layout(scenario, law)
     problem = ugv_problem(scenario, law, layout)
     result = ptr.Solver(problem, UGV_SETTINGS).solve()
+    return layout, problem, result
+
+
+def test_reference_plan_converges_and_holds_at_the_nodes(scenario, law, reference) -> None:
+    layout, problem, result = reference
     assert result.converged, result.message
     X, U, t = result.X, result.U, result.t
     np.testing.assert_allclose(X[0], scenario.ugv_start, atol=1e-6)
@@ -74,15 +95,44 @@ def test_reference_plan_converges_and_holds_at_the_nodes(scenario, law) -> None:
     assert np.all(np.abs(U[:, 1]) <= scenario.ugv_steer_max * (1 + 1e-7))
     for i, ob in enumerate(scenario.obstacles):
         assert np.all(ob.level(X[:, :2]) >= 1 - 1e-6), f"a node is inside obstacle {i}"
-    gamma = result.extra["gamma"] * scenario.uav.gamma_max
+    gamma = result.p * scenario.uav.gamma_max
     assert np.all(gamma <= scenario.uav.gamma_max * (1 + 1e-7))
     for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
         assert t[k2] - t[k1] >= scenario.T_min * (1 - 1e-7)
         for j, q in zip(c.target_ids, c.targets, strict=True):
             for k in range(k1, k2 + 1):
                 assert law.in_R_K(q, gamma[j], X[k, :2], tol=1e-6), f"node {k} outside R_K of target {j}"
-    # The inputs, re-integrated by SciPy over the whole horizon, hit every node
-    # to within 1e-6 of the 25 km mission (2.5 cm).
-    prop = propagate(problem.dynamics, t, X, U, result.p)
-    assert np.max(np.abs(prop.error[:, :2])) <= 0.025
-    assert np.max(np.abs(prop.error[:, 2:])) <= 1e-6
+    # SciPy, restarted at every node, reaches the next node within 0.1 m,
+    # 1e-4 rad and 1e-4 m/s (the plan checker allows 1 m, 0.01 rad, 0.05 m/s).
+    prop = propagate(problem.dynamics, t, X, U, result.p, single_shooting=False)
+    assert np.max(np.abs(prop.error[:, :2])) <= 0.1
+    assert np.max(np.abs(prop.error[:, 2:])) <= 1e-4
+
+
+def test_reference_plan_holds_between_the_nodes(scenario, law, reference) -> None:
+    """Dense SciPy integration of every interval: speed within [0, v_max],
+    outside every obstacle, and inside every rendezvous set during the windows."""
+    layout, _, result = reference
+    t, X, U = result.t, result.X, result.U
+    gamma = result.p * scenario.uav.gamma_max
+    window_of = {}
+    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
+        for k in range(k1, k2):
+            window_of[k] = c
+    worst_speed, worst_level, worst_set = 0.0, np.inf, 0.0
+    for k in range(scenario.N):
+        sol = integrate_interval(t, X, U, k, scenario.ugv_wheelbase)
+        states = sol(np.linspace(t[k], t[k + 1], 400)).T
+        worst_speed = max(worst_speed, np.max(states[:, 3] - scenario.ugv_v_max), np.max(-states[:, 3]))
+        for ob in scenario.obstacles:
+            worst_level = min(worst_level, float(np.min(ob.level(states[:, :2]))))
+        if k in window_of:
+            c = window_of[k]
+            for j, q in zip(c.target_ids, c.targets, strict=True):
+                d = states[:, :2] - q
+                ve = np.einsum("ni,ij,nj->n", d, law.P_e[:2, :2], d) / gamma[j]
+                vc = np.einsum("ni,ij,nj->n", d, law.P_c[:2, :2], d)
+                worst_set = max(worst_set, float(np.max(ve)) - 1, float(np.max(vc)) - 1)
+    assert worst_speed <= 0.05  # m/s, the plan checker's slack
+    assert worst_level >= 1.0  # outside every (true) ellipse
+    assert worst_set <= 1e-3  # relative, the plan checker's slack
