@@ -1,0 +1,93 @@
+"""``ptr-mission``: the whole reference mission planned once through the
+command line, its outputs, and bad input (exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from problems.monitoring.check import check_plan
+from problems.monitoring.cli import main
+from problems.monitoring.scenario import load_scenario
+from problems.monitoring.uav import CASE_STUDY
+
+REQUIRED = {"format", "scenario", "status", "T_f", "reachable_set", "ugv", "windows", "sorties", "solver"}
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mission")
+    code = main(["plan", "--out", str(out), "--quiet"])
+    return code, out
+
+
+def test_plan_exits_0_and_writes_plan_figures_and_report(planned) -> None:
+    code, out = planned
+    assert code == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"plan.json", "report.md", "fig3_mission_map.png", "fig4_zoom.png", "fig5_speeds.png"} <= names
+    assert not [n for n in names if n.endswith(".tmp")], "a temporary file was left behind"
+
+
+def test_plan_file_follows_the_format(planned) -> None:
+    _, out = planned
+    plan = json.loads((out / "plan.json").read_text())
+    assert REQUIRED <= plan.keys()
+    assert plan["format"] == "ptr-mission-plan/1" and plan["status"] == "converged"
+    scenario = load_scenario(CASE_STUDY)
+    N = scenario.N
+    assert len(plan["ugv"]["t"]) == N + 1 and len(plan["ugv"]["x"][0]) == 4 and len(plan["ugv"]["u"][0]) == 2
+    assert plan["T_f"] == plan["ugv"]["t"][-1]
+    assert [w["cluster"] for w in plan["windows"]] == list(range(len(scenario.clusters)))
+    assert sorted(s["target"] for s in plan["sorties"]) == list(range(len(scenario.targets)))
+    for key in ("iterations", "converged", "time_s", "compile_s"):
+        assert key in plan["solver"]["ugv"]
+
+
+def test_planned_mission_passes_the_independent_check(planned) -> None:
+    _, out = planned
+    plan = json.loads((out / "plan.json").read_text())
+    report = check_plan(load_scenario(CASE_STUDY), plan)
+    assert report.ok, "\n".join(v.message for v in report.violations)
+
+
+def test_report_has_the_monitoring_times_and_the_check(planned) -> None:
+    _, out = planned
+    text = (out / "report.md").read_text()
+    plan = json.loads((out / "plan.json").read_text())
+    assert "Total monitoring time" in text and "Independent check:** passed" in text
+    for s in plan["sorties"]:
+        assert s["t_e"] - s["t_b"] == pytest.approx(s["monitoring_s"])
+        # The optimized recovery leaves no earlier than the linear law's t_r - T_rec.
+        assert s["monitoring_s"] >= s["monitoring_linear_s"] - 1e-6
+
+
+def test_check_command_passes_the_plan(planned, capsys) -> None:
+    _, out = planned
+    assert main(["check", str(CASE_STUDY), str(out / "plan.json")]) == 0
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda t: t.replace("v_max = 10.0", "v_max = -10.0", 1), "ugv.v_max"),
+        (lambda t: t.replace("intervals = 34", "intervals = 3.5"), "planner.intervals"),
+        (lambda t: t + "\n[bogus]\nx = 1\n", "bogus"),
+    ],
+)
+def test_bad_scenario_exits_2_and_writes_nothing(tmp_path: Path, capsys, edit, needle) -> None:
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(edit(CASE_STUDY.read_text()))
+    out = tmp_path / "out"
+    assert main(["plan", str(scenario), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_scenario_exits_2(tmp_path: Path, capsys) -> None:
+    assert main(["plan", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "out")]) == 2
+    assert "no such scenario file" in capsys.readouterr().err
