@@ -75,6 +75,10 @@ class Settings:
             short intervals barely moves the trajectory and should not be held
             back like one acting over long intervals. For meshes whose interval
             lengths differ by orders of magnitude.
+        subproblem_retries: when the backend fails numerically on a
+            subproblem, retry it from the same reference this many times in a
+            row, each with the trust-region weight stiffened by ``tr_factor**2``,
+            before stopping with ``SUBPROBLEM_FAILED``.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
@@ -100,6 +104,7 @@ class Settings:
     tr_crawl_ratio: float = 0.8
     tr_model_error: float = 0.1
     tr_inputs_by_interval: bool = False
+    subproblem_retries: int = 2
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -110,6 +115,9 @@ class Settings:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"Settings.{name} must be an int >= 1, got {value!r}")
+        r = self.subproblem_retries
+        if not isinstance(r, int) or isinstance(r, bool) or r < 0:
+            raise ValueError(f"Settings.subproblem_retries must be an int >= 0, got {r!r}")
         for name in ("w_tr", "w_vc", "w_vb", "w_tr_min", "w_tr_max"):
             value = getattr(self, name)
             if not _is_real(value) or not value > 0:

@@ -26,7 +26,7 @@ from ptr.problem import Array, ConstraintKind, Guess, Problem, TimeMode
 from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import Settings
-from ptr.status import Status, loop_status
+from ptr.status import Status, SubproblemStatus, loop_status
 from ptr.subproblem import Subproblem
 
 
@@ -149,6 +149,7 @@ class Solver:
         cost = float("nan")
         w_tr = settings.w_tr
         last_step: np.ndarray | None = None
+        retries = 0
 
         for it in range(1, settings.max_iterations + 1):
             t_it = time.perf_counter()
@@ -174,7 +175,14 @@ class Solver:
                     )
                 )
                 log.row(history[-1])
+                # A numerical failure of the backend (not infeasibility) is
+                # retried from the same reference with a stiffer trust region.
+                if sol.status is SubproblemStatus.FAILED and retries < settings.subproblem_retries:
+                    retries += 1
+                    w_tr = min(w_tr * settings.tr_factor**2, settings.w_tr_max)
+                    continue
                 break
+            retries = 0
             new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
             new = Guess(*self._from_scaled(*new_h))
             t_disc0 = time.perf_counter()

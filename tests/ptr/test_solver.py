@@ -200,3 +200,44 @@ def test_extra_convex_variables_are_returned() -> None:
     assert result.converged, result.message
     assert float(result.extra["gamma"]) == pytest.approx(1.0, abs=1e-5)
     assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
+
+
+def _failing_first(solver: ptr.Solver, failures: int) -> list[float]:
+    """Make the backend fail numerically on the first ``failures`` calls;
+    return the trust-region weights each call saw."""
+    from ptr.subproblem import SubproblemSolution
+
+    real = solver.subproblem.solve
+    seen: list[float] = []
+
+    def solve():
+        seen.append(float(solver.subproblem.sqrt_w_tr.value) ** 2)
+        if len(seen) <= failures:
+            return SubproblemSolution(ptr.SubproblemStatus.FAILED, None, None, None, None, {}, *([float("nan")] * 6),
+                                      message="injected failure")
+        return real()
+
+    solver.subproblem.solve = solve
+    return seen
+
+
+def test_numerical_failure_is_retried_with_a_stiffer_trust_region() -> None:
+    from problems.min_energy_double_integrator import make
+
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False, w_tr=1e-2))
+    seen = _failing_first(solver, failures=2)
+    result = solver.solve()
+    assert result.converged
+    assert [r.subproblem for r in result.history[:2]] == [ptr.SubproblemStatus.FAILED] * 2
+    assert seen[:3] == pytest.approx([1e-2, 4e-2, 1.6e-1])  # tr_factor**2 per retry
+    assert result.cost == pytest.approx(12.0, rel=1e-6)
+
+
+def test_repeated_numerical_failure_stops_with_its_status() -> None:
+    from problems.min_energy_double_integrator import make
+
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False, subproblem_retries=1))
+    _failing_first(solver, failures=5)
+    result = solver.solve()
+    assert result.status is ptr.Status.SUBPROBLEM_FAILED and result.iterations == 2
+    assert "injected failure" in result.message
