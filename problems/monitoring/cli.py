@@ -2,6 +2,7 @@
 
     ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
     ptr-mission check SCENARIO PLAN
+    ptr-mission sweep [--count N] [--seed S] [--scheduler ADDRESS] [--workers W] [--out DIR]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
@@ -13,6 +14,9 @@ Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
 written, with its status); 2 bad input (nothing is written).
 Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
+``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...)
+on Dask and writes DIR/sweep.json; exit 0 when at least 95 % of them are
+planned, converged and pass the check, else 1.
 """
 
 from __future__ import annotations
@@ -42,6 +46,12 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="check a plan file independently against its scenario")
     check.add_argument("scenario", help="scenario TOML")
     check.add_argument("plan", help="plan.json")
+    sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
+    sweep.add_argument("--count", type=int, default=20, help="number of scenarios (default 20)")
+    sweep.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: local)")
+    sweep.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    sweep.add_argument("--out", default=str(DEFAULT_OUT), help="folder for sweep.json (default: out)")
     return parser
 
 
@@ -118,10 +128,32 @@ def _check_command(args: argparse.Namespace) -> int:
     return main_check(args.scenario, args.plan)
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from problems.monitoring.sweep import format_table, run_sweep, write_json
+
+    if args.count < 1 or args.workers < 1:
+        print(f"ptr-mission: --count and --workers must be >= 1, got {args.count}, {args.workers}", file=sys.stderr)
+        return 2
+    seeds = list(range(args.seed, args.seed + args.count))
+    result = run_sweep(
+        seeds,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        on_row=lambda r: print(f"  seed {r.seed}: {'ok' if r.ok else 'FAILED'} ({r.status}, "
+                               f"{r.ugv_iterations} UGV iterations, {r.total_s:.0f} s) {'' if r.ok else r.error[:160]}",
+                               flush=True),
+    )
+    print(format_table(result))
+    write_json(Path(args.out) / "sweep.json", result)
+    return 0 if result.success_rate >= 0.95 else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "plan":
         return _plan(args)
+    if args.command == "sweep":
+        return _sweep(args)
     return _check_command(args)
 
 

@@ -1,0 +1,173 @@
+"""Robustness sweeps: plan and check many random scenarios on Dask.
+
+    ptr-mission sweep --count 20 --seed 0 [--scheduler tcp://host:8786] [--workers 2] [--out DIR]
+
+Each task draws scenario ``seed + i`` with :mod:`problems.monitoring.generate`,
+plans it (Algorithm 1, :func:`problems.monitoring.mission.plan_mission`) and
+checks the plan independently (:func:`problems.monitoring.check.check_plan`).
+Tasks run on a Dask distributed cluster: a local one (processes, one thread
+each) by default, or an existing scheduler given its address.
+
+A worker that dies mid-task (killed, out of memory) is replaced by its nanny
+and Dask runs the task again (``retries``); a task that still fails is
+reported as failed with its error, and every other result is kept. The
+summary (a table, and ``sweep.json`` written atomically) says which.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass
+class SweepRow:
+    """One scenario's outcome."""
+
+    seed: int
+    ok: bool  # planned, converged and passed the check
+    status: str = ""  # the plan's status, or "error"
+    check_ok: bool = False
+    violations: int = 0
+    clusters: int = 0
+    targets: int = 0
+    obstacles: int = 0
+    N: int = 0
+    T_f: float = float("nan")
+    ugv_iterations: int = 0
+    ugv_s: float = float("nan")
+    total_s: float = float("nan")
+    recoveries_optimized: int = 0
+    launches_optimized: int = 0
+    error: str = ""
+    attempts: int = 1
+
+
+def plan_and_check(seed: int) -> dict[str, Any]:
+    """Draw, plan and check scenario ``seed`` (a Dask task: returns plain data)."""
+    from problems.monitoring.check import check_plan
+    from problems.monitoring.generate import random_scenario
+    from problems.monitoring.mission import plan_mission
+    from problems.monitoring.plan_file import plan_dict
+
+    t0 = time.perf_counter()
+    scenario, _ = random_scenario(seed)
+    mission = plan_mission(scenario)
+    plan = plan_dict(mission)
+    report = check_plan(scenario, plan)
+    res = mission.ugv.result
+    row = SweepRow(
+        seed=seed,
+        ok=plan["status"] == "converged" and report.ok,
+        status=plan["status"],
+        check_ok=report.ok,
+        violations=len(report.violations),
+        clusters=len(scenario.clusters),
+        targets=len(scenario.targets),
+        obstacles=len(scenario.obstacles),
+        N=scenario.N,
+        T_f=float(plan["T_f"]),
+        ugv_iterations=int(res.iterations),
+        ugv_s=float(res.timings["total"]),
+        total_s=time.perf_counter() - t0,
+        recoveries_optimized=sum(s.recovery.optimized for s in mission.sorties),
+        launches_optimized=sum(bool(getattr(s.launch, "converged", False)) for s in mission.sorties),
+        error="; ".join(v.message for v in report.violations[:3]),
+    )
+    return asdict(row)
+
+
+@dataclass
+class SweepResult:
+    rows: list[SweepRow]
+    wall_s: float
+    scheduler: str
+    failed_tasks: list[int] = field(default_factory=list)
+
+    @property
+    def success_rate(self) -> float:
+        return sum(r.ok for r in self.rows) / len(self.rows) if self.rows else 0.0
+
+
+def run_sweep(
+    seeds: Sequence[int],
+    *,
+    task: Callable[[int], dict[str, Any]] = plan_and_check,
+    scheduler: str | None = None,
+    workers: int = 2,
+    retries: int = 1,
+    on_row: Callable[[SweepRow], None] | None = None,
+) -> SweepResult:
+    """Run ``task(seed)`` for every seed on Dask; never raises for a task."""
+    from distributed import Client, LocalCluster, as_completed
+
+    t0 = time.perf_counter()
+    if scheduler:
+        client = Client(scheduler)
+        cluster = None
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = {client.submit(task, seed, retries=retries, pure=False, key=f"seed-{seed}"): seed for seed in seeds}
+        rows, failed = [], []
+        for fut in as_completed(futures):
+            seed = futures[fut]
+            if fut.status == "finished":
+                row = SweepRow(**fut.result())
+            else:
+                err = fut.exception()
+                failed.append(seed)
+                text = "".join(traceback.format_exception_only(type(err), err)).strip()
+                row = SweepRow(seed=seed, ok=False, status="error", error=text, attempts=retries + 1)
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
+        address = client.scheduler.address if client.scheduler else ""
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    rows.sort(key=lambda r: r.seed)
+    return SweepResult(rows, time.perf_counter() - t0, scheduler or f"local ({workers} workers) {address}", failed)
+
+
+def format_table(result: SweepResult) -> str:
+    """The sweep as a text table with a summary line."""
+    head = f"{'seed':>5} {'ok':>3} {'status':>15} {'check':>6} {'viol':>4} {'clu':>3} {'tgt':>3} {'obs':>3} {'N':>3} " \
+           f"{'T_f':>8} {'iters':>5} {'ugv s':>7} {'total s':>7}"
+    lines = [head, "-" * len(head)]
+    for r in result.rows:
+        lines.append(
+            f"{r.seed:>5} {'yes' if r.ok else 'NO':>3} {r.status:>15} {'ok' if r.check_ok else 'FAIL':>6} "
+            f"{r.violations:>4} {r.clusters:>3} {r.targets:>3} {r.obstacles:>3} {r.N:>3} {r.T_f:>8.1f} "
+            f"{r.ugv_iterations:>5} {r.ugv_s:>7.1f} {r.total_s:>7.1f}"
+        )
+        if r.error and not r.ok:
+            lines.append(f"      {r.error[:200]}")
+    ok = [r for r in result.rows if r.ok]
+    lines.append(
+        f"{len(ok)}/{len(result.rows)} planned, converged and passed the check ({100 * result.success_rate:.0f} %); "
+        f"{len(result.failed_tasks)} tasks failed"
+        + (f" (seeds {result.failed_tasks})" if result.failed_tasks else "")
+        + f"; {result.wall_s:.0f} s on {result.scheduler}"
+    )
+    return "\n".join(lines)
+
+
+def write_json(path: Path, result: SweepResult) -> None:
+    from problems.monitoring.plan_file import write_atomically
+
+    payload = {
+        "success_rate": result.success_rate,
+        "wall_s": result.wall_s,
+        "scheduler": result.scheduler,
+        "failed_tasks": result.failed_tasks,
+        "rows": [asdict(r) for r in result.rows],
+    }
+    write_atomically(path, json.dumps(payload, indent=1))
