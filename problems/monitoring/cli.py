@@ -2,6 +2,7 @@
 
     ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
     ptr-mission check SCENARIO PLAN
+    ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--scheduler ADDRESS] [--workers W] [--out DIR]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
@@ -14,6 +15,9 @@ Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
 written, with its status); 2 bad input (nothing is written).
 Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
+``simulate`` executes the plan (Algorithm 1 steps 5-14) ``--runs`` times with
+an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
+exceeds E_max, 1 otherwise, 2 for unreadable input.
 ``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...)
 on Dask and writes DIR/sweep.json; exit 0 when at least 95 % of them are
 planned, converged and pass the check, else 1.
@@ -46,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="check a plan file independently against its scenario")
     check.add_argument("scenario", help="scenario TOML")
     check.add_argument("plan", help="plan.json")
+    simulate = sub.add_parser("simulate", help="execute a plan with unknown monitoring energy draws")
+    simulate.add_argument("scenario", help="scenario TOML")
+    simulate.add_argument("plan", help="plan.json")
+    simulate.add_argument("--runs", type=int, default=50, help="runs (default 50)")
+    simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    simulate.add_argument("--out", default=None, help="folder for the energy figure (default: none)")
     sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
     sweep.add_argument("--count", type=int, default=20, help="number of scenarios (default 20)")
     sweep.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
@@ -154,6 +164,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _plan(args)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "simulate":
+        from problems.monitoring.simulate import main_simulate
+
+        return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out)
     return _check_command(args)
 
 

@@ -1,0 +1,1005 @@
+"""Execution of a plan under an unknown monitoring energy draw: Algorithm 1, steps 5-14.
+
+    report = simulate_plan(load_scenario("s.toml"), json.load(open("plan.json")), runs=50, seed=0)
+    print(format_simulation(report)); report.ok
+
+Every run executes the whole plan file (``ptr-mission-plan/1``) once:
+
+* **UGV (step 5).** The kinematic bicycle (18) integrated over each interval
+  from its start node with the first-order-hold inputs (the checker's
+  :class:`~problems.monitoring.check.UgvTrajectory`, i.e. a UGV whose tracking
+  keeps it on its nodes). Its position at an instant is the left limit, where
+  the integration of the interval ending there has taken it.
+* **Launch (step 8).** The UAV starts on the UGV (its position and velocity
+  ``v (cos theta, sin theta)`` at ``t_l``) and *tracks* the planned launch leg:
+  ``u = sat(u_ref + k_p (p_ref - p) + k_d (v_ref - v))``, with ``k_p = w^2``,
+  ``k_d = 2 w`` (critical damping, ``w = Execution.tracking_bandwidth``) and
+  the command saturated at ``a_max`` (the actuator's limit, (4)). The reference
+  is the plan's leg itself: first-order-hold ``u_ref``, and ``p_ref, v_ref``
+  propagated exactly from each time point of the leg.
+* **Monitoring (steps 9-11).** From ``t_b`` the UAV keeps station at ``p_m``
+  with the same PD law (its flight energy by (5) is counted; at rest it is
+  zero, Remark 2), and the sensing, processing and transmission draw energy at
+  a rate that the plan does not know (:class:`MonitoringModel`). It leaves at
+  the first instant its spent energy reaches ``E_max - gamma_e^(j)`` (step 9;
+  ``gamma_e^(j)`` of its target, from the plan's windows) or at the planned
+  ``t_e``, whichever is first.
+* **Return (step 12).** Leaving at ``t_e``: it tracks the planned recovery leg
+  (optimized (28), or the held linear law (27)) to ``t_r``. Leaving early at
+  ``t_d < t_e`` (:class:`EarlyReturn`, default ``LINEAR_LAW``): the linear law
+  (27), ``u = K (x_a - (p_g(t_r), 0))`` toward the *fixed* rendezvous point
+  ``p_g(t_r)``, the UGV's position at the planned rendezvous time ``t_r = t_2``
+  (the end of the window). This is the paper's guarantee (Sec. III, (15)-(17)):
+  from ``(p_m, 0)`` with ``(p_g(t_r), 0)`` in ``R_K(p_m, gamma)`` the law keeps
+  the envelope (4), reaches ``V_c <= epsilon`` within ``T_rec`` (17) and spends
+  at most ``V_e(dx_0) <= gamma`` however long it flies (the integral (13) of a
+  non-negative rate), so leaving at ``E_max - gamma`` ends the sortie with at
+  most ``E_max``; flown for ``t_r - t_d >= T_rec`` it has converged by ``t_r``
+  and hovers at the rendezvous point until the UGV is there. An optimized
+  recovery departs at ``t~_e > t_r - T_rec`` (28), so a departure in ``(t_r -
+  T_rec, t~_e)`` leaves the law too little time: then the UAV stops monitoring,
+  keeps station at the target until ``t_e`` and flies the planned leg (the
+  paper's first option, Sec. V-A; it spends at most ``gamma`` by ``t_r``, (28f)).
+  ``EarlyReturn.HOVER`` always does that; ``EarlyReturn.PLANNED_LEG`` flies the
+  planned leg at once, started at ``t_d`` (the dynamics are time-invariant and
+  its end point is fixed), and holds the UAV at the rendezvous point with the
+  law (27) until ``t_r``. That last policy is *not* covered by the budget: (28f)
+  bounds the energy by ``t_r`` of a leg that ends with ``V_c = epsilon``, still
+  moving, and coming to rest from there costs up to ``V_e(dx) <= epsilon
+  lambda_max(P_c^-1 P_e)`` more (about 1.35 J with the case-study law), which
+  the simulation reports as an ``energy`` failure when it exceeds ``ENERGY_TOL``.
+
+All flights are integrated with SciPy's ``solve_ivp`` (DOP853, ``rtol = atol
+= 1e-9``) with the spent energy (5), ``c2 |v|^2 + c1 |a|^2``, as a fifth state,
+restarting at every time point of a leg (where its input has a kink). The
+monitoring draw adds to the energy but not to the motion, so it is summed in
+closed form on top of the integrated flight energy, and the departure instant
+is found by root-finding on their (monotone) sum. For the same reason the
+launch, the station keeping and the return from ``t_e`` are flown once per
+sortie and shared by every run; only the early returns are flown per run.
+
+Checks, per run and per sortie (:class:`Failure` items):
+
+``launch``
+    At ``t_b`` the UAV is on its target at rest: 0.5 m and 0.05 m/s (the plan
+    format's UAV tolerances).
+``recovery``
+    ``V_c(x_a(t_r) - (p, 0)) <= epsilon`` (1e-6 relative) for some ``p`` within
+    1 m of the UGV's position ``p_g(t_r)`` (the plan format's 1 m slack).
+``energy``
+    The sortie's total energy (launch flight + station keeping + monitoring
+    draw + return flight) ``<= E_max + ENERGY_TOL`` (1 J, the plan's own energy
+    precision as the checker allows it).
+``envelope``
+    ``|v| <= v_max`` and ``|a| <= a_max`` (1e-6 relative) densely along the
+    whole flight, ``Execution.samples_per_interval`` instants per leg interval
+    and one per second on the law's and the station-keeping flights.
+
+:func:`main_simulate` is the command-line entry (exit 0, 1 or 2).
+"""
+
+from __future__ import annotations
+
+import enum
+import itertools
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from problems.monitoring.check import UgvTrajectory
+from problems.monitoring.scenario import Scenario, ScenarioError, load_scenario
+
+FORMAT = "ptr-mission-plan/1"
+RTOL = ATOL = 1e-9  # solve_ivp (DOP853)
+RENDEZVOUS_SLACK = 1.0  # m, the position slack of V_c(x_a - (p_g(t_r), 0)) <= epsilon
+BOUND_REL = 1e-6  # V_c <= epsilon, |v| <= v_max, |a| <= a_max
+ARRIVAL_POSITION_TOL = 0.5  # m, the UAV on its target at t_b
+ARRIVAL_VELOCITY_TOL = 0.05  # m/s
+ENERGY_TOL = 1.0  # J over E_max allowed (the checker's ENERGY_ABS: the plan's own energy precision)
+TIME_TOL = 1e-6  # s
+FIGURE = "simulation_energy.png"
+DPI = 120
+
+ITEMS = ("launch", "recovery", "energy", "envelope")
+
+
+class SimulationInputError(ValueError):
+    """The plan cannot be read or executed; the message names the key or sortie."""
+
+
+# --------------------------------------------------------------------------------------------------- settings
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonitoringModel:
+    """The unknown monitoring energy draw (Sec. II: sensing, processing and
+    transmission, "hard to predict"; the plan does not rely on it).
+
+    Per run and per sortie a power level ``P = f * P_ref`` is drawn with ``f ~
+    Uniform[low, high]``; over the monitoring it fluctuates piecewise constant,
+    ``P_k = P * max(0, 1 + noise * xi_k)``, ``xi_k ~ N(0, 1)``, on consecutive
+    spans of ``period`` seconds from ``t_b``.
+
+    With ``relative`` (the default) ``P_ref`` is the sortie's *break-even*
+    power, the plan's energy margin spread over its planned monitoring,
+    ``P_ref = (E_max - gamma_e^(j) - E_launch) / (t_e - t_b)`` (``E_launch`` the
+    plan's declared launch energy; 0 when no monitoring is planned): ``f > 1``
+    exhausts the margin before ``t_e`` and sends the UAV back early, ``f < 1``
+    lets it stay to ``t_e``, and ``f`` above ``(t_e - t_b) / (t_r - T_rec - t_b)``
+    leaves early enough for the linear law (27). The margins differ a lot from
+    sortie to sortie, so one absolute range would make some sorties always return
+    early and others never; ``[0.5, 2]`` gives, on every sortie, runs that stay
+    to ``t_e`` (about a third) and runs that leave early, some early enough for
+    the law.
+    With ``relative = False``, ``low`` and ``high`` are powers in watts.
+    """
+
+    low: float = 0.5
+    high: float = 2.0
+    relative: bool = True
+    noise: float = 0.2
+    period: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name in ("low", "high", "noise"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"MonitoringModel.{name} must be a finite number >= 0, got {value!r}")
+        if self.high < self.low:
+            raise ValueError(f"MonitoringModel.high = {self.high!r} must be >= low = {self.low!r}")
+        if not (isinstance(self.period, (int, float)) and math.isfinite(self.period) and self.period > 0):
+            raise ValueError(f"MonitoringModel.period must be a finite number > 0, got {self.period!r}")
+
+    def describe(self) -> str:
+        """One line for the table's header."""
+        unit = " x break-even power" if self.relative else " W"
+        return (f"monitoring power ~ U[{self.low:g}, {self.high:g}]{unit}, x max(0, 1 + {self.noise:g} N(0,1)) "
+                f"per {self.period:g} s")
+
+
+class EarlyReturn(enum.Enum):
+    """What a UAV does when its energy reaches ``E_max - gamma`` before ``t_e`` (Sec. V-A lists the options)."""
+
+    LINEAR_LAW = "fly the linear law (27) to p_g(t_r) at once if T_rec is left before t_r, else as HOVER"
+    PLANNED_LEG = "fly the planned recovery leg at once, then hold at p_g(t_r) with the law (27)"
+    HOVER = "stop monitoring, keep station until t_e, then fly the planned recovery leg"
+
+
+class ReturnMode(enum.Enum):
+    """How one sortie returned (its value is the table's wording)."""
+
+    PLANNED_LEG = "planned leg at t_e"
+    LINEAR_LAW = "linear law (27), early"
+    PLANNED_LEG_EARLY = "planned leg, early"
+    HOVER = "hover, planned leg at t_e"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Execution:
+    """How the vehicles execute the plan.
+
+    Attributes:
+        early_return: the policy of an early return (:class:`EarlyReturn`).
+        tracking_bandwidth: ``w`` [rad/s] of the PD tracking of the planned legs
+            and of the station keeping at the target (``k_p = w^2``, ``k_d = 2 w``).
+        samples_per_interval: instants per leg interval at which the envelope is checked.
+    """
+
+    early_return: EarlyReturn = EarlyReturn.LINEAR_LAW
+    tracking_bandwidth: float = 0.5
+    samples_per_interval: int = 20
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.early_return, EarlyReturn):
+            raise ValueError(f"Execution.early_return must be an EarlyReturn, got {self.early_return!r}")
+        w = self.tracking_bandwidth
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+            raise ValueError(f"Execution.tracking_bandwidth must be a finite number > 0, got {w!r}")
+        n = self.samples_per_interval
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"Execution.samples_per_interval must be an integer >= 1, got {n!r}")
+
+
+# --------------------------------------------------------------------------------------------------- report
+
+
+@dataclass(frozen=True)
+class Failure:
+    """One failed check of one sortie in one run: ``item`` (one of :data:`ITEMS`) and the numbers."""
+
+    run: int
+    target: int
+    uav: int
+    item: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"[{self.item}] run {self.run}, target {self.target} (UAV {self.uav}): {self.message}"
+
+
+@dataclass(frozen=True)
+class SortieOutcome:
+    """One sortie of one run.
+
+    Times in absolute seconds, energies in J. ``monitoring = t_depart - t_b``;
+    ``energy_station`` is the flight energy (5) of the station keeping while
+    monitoring, ``energy_monitoring`` the unknown draw; ``V_c`` the rendezvous
+    level at ``t_r`` (the least within 1 m of ``p_g(t_r)``); ``arrival`` the
+    first sampled instant with ``V_c <= epsilon`` toward the rendezvous point
+    (None if never); ``arrival_miss`` the position [m] and velocity [m/s] off
+    ``(p_m, 0)`` at ``t_b``; ``trace`` the energy ``(t, E)`` over the sortie
+    (kept for one run, for the figure).
+    """
+
+    run: int
+    sortie: int
+    uav: int
+    target: int
+    gamma: float
+    power: float
+    t_l: float
+    t_b: float
+    t_e: float
+    t_depart: float
+    t_r: float
+    mode: ReturnMode
+    energy_launch: float
+    energy_station: float
+    energy_monitoring: float
+    energy_return: float
+    V_c: float
+    arrival: float | None
+    arrival_miss: tuple[float, float]
+    speed_max: float
+    accel_max: float
+    failures: tuple[Failure, ...]
+    trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def early(self) -> bool:
+        """True when the UAV left on energy before the planned ``t_e``."""
+        return self.mode is not ReturnMode.PLANNED_LEG
+
+    @property
+    def monitoring(self) -> float:
+        return self.t_depart - self.t_b
+
+    @property
+    def planned_monitoring(self) -> float:
+        return self.t_e - self.t_b
+
+    @property
+    def energy_total(self) -> float:
+        return self.energy_launch + self.energy_station + self.energy_monitoring + self.energy_return
+
+
+@dataclass(frozen=True)
+class TargetSummary:
+    """One target over all runs."""
+
+    target: int
+    uav: int
+    gamma: float
+    planned: float
+    mean: float
+    min: float
+    max: float
+    early: int
+    runs: int
+    modes: dict[ReturnMode, int]
+    worst_vc: float
+    min_energy_margin: float
+    failures: int
+
+
+@dataclass
+class SimulationReport:
+    """The outcome of :func:`simulate_plan`: every sortie of every run, in run then plan order."""
+
+    scenario: str
+    runs: int
+    seed: int
+    model: MonitoringModel
+    execution: Execution
+    energy_max: float
+    epsilon: float
+    outcomes: list[SortieOutcome] = field(default_factory=list)
+
+    @property
+    def failures(self) -> list[Failure]:
+        return [f for o in self.outcomes for f in o.failures]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    @property
+    def failed_runs(self) -> int:
+        """Runs with at least one failure."""
+        return len({f.run for f in self.failures})
+
+    @property
+    def early_returns(self) -> int:
+        return sum(o.early for o in self.outcomes)
+
+    def counts(self) -> dict[str, int]:
+        """Failures per item."""
+        out = dict.fromkeys(ITEMS, 0)
+        for f in self.failures:
+            out[f.item] = out.get(f.item, 0) + 1
+        return out
+
+    def targets(self) -> list[TargetSummary]:
+        """Per target (in plan order): monitoring achieved against planned, early returns, worst margins."""
+        by: dict[int, list[SortieOutcome]] = {}
+        for o in self.outcomes:
+            by.setdefault(o.sortie, []).append(o)
+        out = []
+        for group in by.values():
+            m = np.array([o.monitoring for o in group])
+            modes = {mode: sum(o.mode is mode for o in group) for mode in ReturnMode}
+            first = group[0]
+            out.append(TargetSummary(
+                target=first.target, uav=first.uav, gamma=first.gamma, planned=first.planned_monitoring,
+                mean=float(m.mean()), min=float(m.min()), max=float(m.max()),
+                early=sum(o.early for o in group), runs=len(group), modes=modes,
+                worst_vc=max(o.V_c for o in group),
+                min_energy_margin=min(self.energy_max - o.energy_total for o in group),
+                failures=sum(len(o.failures) for o in group),
+            ))
+        return out
+
+
+def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
+    """A short table (one row per target), the failures (at most ``max_failures``), a verdict line."""
+    eps = report.epsilon
+    lines = [
+        f"Simulation of {report.scenario!r}: {report.runs} runs, seed {report.seed}; {report.model.describe()}; "
+        f"early return: {report.execution.early_return.name.lower()}",
+        "",
+        f"{'target':>6} {'UAV':>3} {'gamma':>7} {'planned':>8} {'mean':>7} {'min':>7} {'early':>7} "
+        f"{'law':>4} {'leg':>4} {'hov':>4} {'V_c/eps':>8} {'E margin':>9} {'fail':>4}",
+    ]
+    summaries = report.targets()
+    for s in summaries:
+        lines.append(
+            f"{s.target:6d} {s.uav:3d} {s.gamma:7.0f} {s.planned:8.1f} {s.mean:7.1f} {s.min:7.1f} "
+            f"{s.early:3d}/{s.runs:<3d} {s.modes[ReturnMode.LINEAR_LAW]:4d} "
+            f"{s.modes[ReturnMode.PLANNED_LEG_EARLY]:4d} {s.modes[ReturnMode.HOVER]:4d} "
+            f"{s.worst_vc / eps:8.3g} {s.min_energy_margin:9.2f} {s.failures:4d}"
+        )
+    if summaries:
+        planned = sum(s.planned for s in summaries)
+        mean = sum(s.mean for s in summaries)
+        lines.append(f"{'total':>6} {'':3} {'':7} {planned:8.1f} {mean:7.1f}")
+    lines.append("(monitoring [s]: planned t_e - t_b, achieved mean / min over runs; early: returns on energy, by "
+                 "linear law / planned leg early / hover; V_c/eps: worst at t_r; E margin: least E_max - E [J])")
+    failures = report.failures
+    if failures:
+        lines.append("")
+        lines.extend(str(f) for f in failures[:max_failures])
+        if len(failures) > max_failures:
+            lines.append(f"... and {len(failures) - max_failures} more")
+    counts = report.counts()
+    verdict = "OK" if report.ok else "FAILED"
+    by_item = ", ".join(f"{item} {n}" for item, n in counts.items())
+    n_sorties = len(report.outcomes)
+    lines.append("")
+    lines.append(
+        f"{verdict}: {len(failures)} failures ({by_item}) in {report.failed_runs} of {report.runs} runs; "
+        f"{report.early_returns} of {n_sorties} sorties returned early on energy"
+    )
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True)
+class _Leg:
+    t: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    energy: float
+
+
+@dataclass(frozen=True)
+class _SortiePlan:
+    index: int
+    uav: int
+    target: int
+    t_l: float
+    t_b: float
+    t_e: float
+    t_r: float
+    p_m: np.ndarray
+    gamma: float
+    launch: _Leg
+    recovery: _Leg
+
+
+@dataclass(frozen=True)
+class _Plan:
+    K: np.ndarray
+    P_c: np.ndarray
+    ugv_t: np.ndarray
+    ugv_x: np.ndarray
+    ugv_u: np.ndarray
+    sorties: tuple[_SortiePlan, ...]
+
+
+def _get(obj: Any, key: str, path: str) -> Any:
+    if not isinstance(obj, dict):
+        raise SimulationInputError(f"{path or 'plan'}: must be an object, got {type(obj).__name__}")
+    if key not in obj:
+        raise SimulationInputError(f"{path + '.' if path else ''}{key}: required key is missing")
+    return obj[key]
+
+
+def _array(value: Any, key: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SimulationInputError(f"{key}: must be an array of numbers") from None
+    if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape, strict=True)):
+        want = " x ".join("M" if n is None else str(n) for n in shape)
+        got = " x ".join(str(m) for m in arr.shape) or "a scalar"
+        raise SimulationInputError(f"{key}: must be {want}, got {got}")
+    if arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise SimulationInputError(f"{key}: must hold finite numbers (and not be empty)")
+    return arr
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SimulationInputError(f"{key}: must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _integer(value: Any, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SimulationInputError(f"{key}: must be an integer, got {value!r}")
+    return value
+
+
+def _read_leg(s: dict, name: str, path: str) -> _Leg:
+    leg = _get(s, name, path)
+    p = f"{path}.{name}"
+    t = _array(_get(leg, "t", p), f"{p}.t", (None,))
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise SimulationInputError(f"{p}.t: must hold at least 2 strictly increasing times")
+    return _Leg(t, _array(_get(leg, "x", p), f"{p}.x", (t.size, 4)), _array(_get(leg, "u", p), f"{p}.u", (t.size, 2)),
+                _number(_get(leg, "energy", p), f"{p}.energy"))
+
+
+def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
+    """What the execution needs from ``plan``; ``SimulationInputError`` names the first unusable key."""
+    if not isinstance(plan, dict):
+        raise SimulationInputError(f"plan: must be a JSON object, got {type(plan).__name__}")
+    if plan.get("format") != FORMAT:
+        raise SimulationInputError(f"format = {plan.get('format')!r}: must be {FORMAT!r}")
+    if plan.get("scenario") != scenario.name:
+        raise SimulationInputError(f"scenario = {plan.get('scenario')!r}: the scenario given is {scenario.name!r}")
+    rs = _get(plan, "reachable_set", "")
+    K = _array(_get(rs, "K", "reachable_set"), "reachable_set.K", (2, 4))
+    P_c = _array(_get(rs, "P_c", "reachable_set"), "reachable_set.P_c", (4, 4))
+    ugv = _get(plan, "ugv", "")
+    t = _array(_get(ugv, "t", "ugv"), "ugv.t", (None,))
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise SimulationInputError("ugv.t: must hold at least 2 strictly increasing node times")
+    X = _array(_get(ugv, "x", "ugv"), "ugv.x", (t.size, 4))
+    U = _array(_get(ugv, "u", "ugv"), "ugv.u", (t.size, 2))
+
+    gamma: dict[int, float] = {}
+    windows = _get(plan, "windows", "")
+    if not isinstance(windows, list):
+        raise SimulationInputError("windows: must be a list")
+    for i, w in enumerate(windows):
+        path = f"windows[{i}]"
+        targets, gammas = _get(w, "targets", path), _get(w, "gamma", path)
+        if not isinstance(targets, list) or not isinstance(gammas, list) or len(targets) != len(gammas):
+            raise SimulationInputError(f"{path}: targets and gamma must be lists of the same length")
+        for m, (j, g) in enumerate(zip(targets, gammas, strict=True)):
+            gamma[_integer(j, f"{path}.targets[{m}]")] = _number(g, f"{path}.gamma[{m}]")
+
+    position = {j: c.targets[c.target_ids.index(j)] for c in scenario.clusters for j in c.target_ids}
+    raw = _get(plan, "sorties", "")
+    if not isinstance(raw, list):
+        raise SimulationInputError("sorties: must be a list")
+    sorties = []
+    for i, s in enumerate(raw):
+        path = f"sorties[{i}]"
+        j = _integer(_get(s, "target", path), f"{path}.target")
+        uav = _integer(_get(s, "uav", path), f"{path}.uav")
+        if j not in position:
+            raise SimulationInputError(f"{path}.target = {j}: not a target of the scenario")
+        if j not in gamma:
+            raise SimulationInputError(f"{path}.target = {j}: no window gives its gamma")
+        times = [_number(_get(s, k, path), f"{path}.{k}") for k in ("t_l", "t_b", "t_e", "t_r")]
+        if any(a > b + TIME_TOL for a, b in itertools.pairwise(times)):
+            raise SimulationInputError(f"{path}: cannot be executed, t_l <= t_b <= t_e <= t_r fails: {times}")
+        launch, recovery = _read_leg(s, "launch", path), _read_leg(s, "recovery", path)
+        for name, leg, a, b in (("launch", launch, times[0], times[1]), ("recovery", recovery, times[2], times[3])):
+            if abs(leg.t[0] - a) > TIME_TOL or abs(leg.t[-1] - b) > TIME_TOL:
+                raise SimulationInputError(f"{path}.{name}: spans [{leg.t[0]}, {leg.t[-1]}] s, not {[a, b]}")
+        if times[0] < t[0] - TIME_TOL or times[3] > t[-1] + TIME_TOL:
+            raise SimulationInputError(f"{path}: [t_l, t_r] = [{times[0]}, {times[3]}] s outside the UGV's plan")
+        sorties.append(_SortiePlan(i, uav, j, *times, p_m=np.asarray(position[j], float), gamma=gamma[j],
+                                   launch=launch, recovery=recovery))
+    return _Plan(K=K, P_c=(P_c + P_c.T) / 2, ugv_t=t, ugv_x=X, ugv_u=U, sorties=tuple(sorties))
+
+
+# --------------------------------------------------------------------------------------------------- flight
+
+
+@dataclass(frozen=True)
+class _Track:
+    """A flown piece: samples ``t[n]``, states ``X[n, 4]``, inputs ``U[n, 2]``,
+    energy ``E[n]`` spent since the piece began; ``end`` the exact final state
+    ``(x, E)``."""
+
+    t: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    E: np.ndarray
+
+    @property
+    def end(self) -> np.ndarray:
+        return np.concatenate([self.X[-1], [self.E[-1]]])
+
+
+def _join(tracks: Sequence[_Track]) -> _Track:
+    """Tracks flown one after the other, their energies accumulated."""
+    offset = 0.0
+    Es = []
+    for tr in tracks:
+        Es.append(tr.E + offset)
+        offset += float(tr.E[-1])
+    return _Track(np.concatenate([tr.t for tr in tracks]), np.vstack([tr.X for tr in tracks]),
+                  np.vstack([tr.U for tr in tracks]), np.concatenate(Es))
+
+
+Control = Callable[[float, np.ndarray], np.ndarray]
+
+
+class _Flyer:
+    """Integrates the double integrator (3) with the energy (5) as a fifth state under a feedback ``u(t, x)``."""
+
+    def __init__(self, scenario: Scenario, K: np.ndarray, execution: Execution) -> None:
+        uav = scenario.uav
+        self.c1, self.c2, self.a_max = uav.c1, uav.c2, uav.a_max
+        self.K = K
+        w = execution.tracking_bandwidth
+        self.kp, self.kd = w * w, 2.0 * w
+        self.samples = execution.samples_per_interval
+
+    def fly(self, control: Control, t0: float, t1: float, y0: np.ndarray, n: int) -> tuple[_Track, Any]:
+        """Fly ``[t0, t1]`` from ``y0 = (x, 0)``; ``n + 1`` samples; returns the track and the dense solution."""
+        c1, c2 = self.c1, self.c2
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            u = control(t, y)
+            rate = c2 * (y[2] * y[2] + y[3] * y[3]) + c1 * (u[0] * u[0] + u[1] * u[1])
+            return np.array([y[2], y[3], u[0], u[1], rate])
+
+        sol = solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed on [{t0:.3f}, {t1:.3f}] s: {sol.message}")
+        times = np.linspace(t0, t1, n + 1)
+        Y = sol.sol(times).T
+        Y[-1] = sol.y[:, -1]
+        U = np.array([control(t, y) for t, y in zip(times, Y, strict=True)])
+        return _Track(times, Y[:, :4], U, Y[:, 4]), sol.sol
+
+    def saturate(self, ax: float, ay: float) -> np.ndarray:
+        n = math.hypot(ax, ay)
+        if n > self.a_max:
+            return np.array([ax * self.a_max / n, ay * self.a_max / n])
+        return np.array([ax, ay])
+
+    def track_leg(self, leg: _Leg, x0: np.ndarray, shift: float = 0.0) -> _Track:
+        """Track ``leg`` (its time points moved by ``shift``) from ``x0``: PD on the exact
+        first-order-hold reference, saturated at ``a_max``, one integration per interval."""
+        y = np.concatenate([x0, [0.0]])
+        pieces = []
+        for k in range(leg.t.size - 1):
+            tk, h = float(leg.t[k]), float(leg.t[k + 1] - leg.t[k])
+            pk, vk, uk = leg.X[k, :2], leg.X[k, 2:], leg.U[k]
+            du = leg.U[k + 1] - uk
+
+            def control(t: float, z: np.ndarray, tk: float = tk, h: float = h, pk=pk, vk=vk, uk=uk,
+                        du=du) -> np.ndarray:
+                tau = t - shift - tk
+                u_ref = uk + du * (tau / h)
+                v_ref = vk + uk * tau + du * (tau * tau / (2 * h))
+                p_ref = pk + vk * tau + uk * (tau * tau / 2) + du * (tau**3 / (6 * h))
+                return self.saturate(u_ref[0] + self.kp * (p_ref[0] - z[0]) + self.kd * (v_ref[0] - z[2]),
+                                     u_ref[1] + self.kp * (p_ref[1] - z[1]) + self.kd * (v_ref[1] - z[3]))
+
+            tr, _ = self.fly(control, tk + shift, tk + h + shift, y, self.samples)
+            y = np.concatenate([tr.X[-1], [0.0]])
+            pieces.append(tr)
+        return _join(pieces)
+
+    def station(self, p: np.ndarray, t0: float, t1: float, x0: np.ndarray) -> tuple[_Track, Any]:
+        """Keep station at ``p`` (PD, saturated) over ``[t0, t1]``: the UAV while monitoring."""
+        px, py = float(p[0]), float(p[1])
+
+        def control(_t: float, z: np.ndarray) -> np.ndarray:
+            return self.saturate(self.kp * (px - z[0]) - self.kd * z[2], self.kp * (py - z[1]) - self.kd * z[3])
+
+        return self.fly(control, t0, t1, np.concatenate([x0, [0.0]]), max(math.ceil(t1 - t0), 1))
+
+    def law(self, p_r: np.ndarray, t0: float, t1: float, x0: np.ndarray) -> _Track:
+        """The linear law (27), ``u = K (x_a - (p_r, 0))``, unsaturated (the guarantee says it needs none)."""
+        xs = np.array([p_r[0], p_r[1], 0.0, 0.0])
+        K = self.K
+
+        def control(_t: float, z: np.ndarray) -> np.ndarray:
+            return K @ (z[:4] - xs)
+
+        tr, _ = self.fly(control, t0, t1, np.concatenate([x0, [0.0]]), max(math.ceil(t1 - t0), 1))
+        return tr
+
+
+def _least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
+    """``min over |d| <= radius of V_c(dx - (d, 0))`` (a trust-region problem in ``d``, solved by bisection)."""
+    H = P[:2, :2]
+    q = H @ dx[:2] + P[:2, 2:] @ dx[2:]
+    f0 = float(dx @ P @ dx)
+
+    def step(lam: float) -> np.ndarray:
+        return -np.linalg.solve(H + lam * np.eye(2), q)
+
+    w = step(0.0)
+    if np.linalg.norm(w) > radius:
+        lo, hi = 0.0, float(np.linalg.norm(q)) / radius
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.linalg.norm(step(mid)) > radius else (lo, mid)
+        w = step(hi)
+    return max(f0 + float(w @ H @ w + 2 * w @ q), 0.0)
+
+
+@dataclass(frozen=True)
+class _Draw:
+    """A monitoring draw: piecewise-constant power ``power[k]`` on ``[edges[k], edges[k+1])``."""
+
+    edges: np.ndarray
+    power: np.ndarray
+
+    def energy(self, t: float | np.ndarray) -> np.ndarray:
+        """Energy drawn from ``edges[0]`` to ``t``."""
+        t = np.asarray(t, float)
+        spans = np.clip(t[..., None] - self.edges[None, :-1], 0.0, np.diff(self.edges)[None, :])
+        return (spans * self.power).sum(axis=-1).reshape(t.shape)
+
+
+def _draw(model: MonitoringModel, rng: np.random.Generator, s: _SortiePlan, energy_max: float) -> _Draw:
+    duration = s.t_e - s.t_b
+    f = rng.uniform(model.low, model.high)
+    n = max(math.ceil(duration / model.period), 1)
+    xi = rng.standard_normal(n)
+    if model.relative:
+        margin = max(energy_max - s.gamma - s.launch.energy, 0.0)
+        base = f * margin / duration if duration > TIME_TOL else 0.0
+    else:
+        base = f
+    edges = s.t_b + model.period * np.arange(n + 1, dtype=float)
+    edges[-1] = max(edges[-1], s.t_e)
+    return _Draw(edges, base * np.maximum(0.0, 1.0 + model.noise * xi))
+
+
+# --------------------------------------------------------------------------------------------------- execution
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """The parts of a sortie that no draw changes: the launch, the station keeping over
+    ``[t_b, t_e]`` (its dense solution), the planned return from ``t_e``, and the rendezvous
+    point ``p_r = p_g(t_r)``, where the UGV's integration is at ``t_r`` (the law aims at it and
+    the rendezvous is checked against it)."""
+
+    plan: _SortiePlan
+    launch: _Track
+    station: _Track
+    station_sol: Any
+    planned_return: _Track
+    p_r: np.ndarray
+
+
+def _ugv_position(traj: UgvTrajectory, t: float) -> np.ndarray:
+    """Where the UGV's integration has taken it at ``t`` (left limit at node times)."""
+    k = int(np.clip(np.searchsorted(traj.t, t, side="left") - 1, 0, traj.t.size - 2))
+    return np.asarray(traj.solutions[k].sol(t), float)
+
+
+def _prepare(s: _SortiePlan, traj: UgvTrajectory, flyer: _Flyer) -> _Prepared:
+    g = _ugv_position(traj, s.t_l)
+    x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
+    launch = flyer.track_leg(s.launch, x0)
+    if s.t_e > s.t_b + TIME_TOL:
+        station, sol = flyer.station(s.p_m, s.t_b, s.t_e, launch.X[-1])
+    else:
+        station = _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1))
+        sol = None
+    planned_return = flyer.track_leg(s.recovery, station.X[-1])
+    return _Prepared(s, launch, station, sol, planned_return, p_r=_ugv_position(traj, s.t_r)[:2])
+
+
+def _station_state(prep: _Prepared, t: float) -> np.ndarray:
+    """``(x, E)`` of the station keeping at ``t`` in ``[t_b, t_e]``."""
+    if prep.station_sol is None or t >= prep.plan.t_e:
+        return prep.station.end
+    return np.asarray(prep.station_sol(t), float)
+
+
+def _until(track: _Track, t: float) -> _Track:
+    """The samples of ``track`` strictly before ``t``."""
+    keep = track.t < t - 1e-12
+    return _Track(track.t[keep], track.X[keep], track.U[keep], track.E[keep])
+
+
+def _execute(
+    prep: _Prepared,
+    draw: _Draw,
+    run: int,
+    scenario: Scenario,
+    plan: _Plan,
+    flyer: _Flyer,
+    execution: Execution,
+    keep_trace: bool,
+) -> SortieOutcome:
+    """Steps 8-12 of Algorithm 1 for one sortie under one monitoring draw, and its checks."""
+    s = prep.plan
+    uav = scenario.uav
+    E_launch = float(prep.launch.E[-1])
+    threshold = uav.energy_max - s.gamma
+
+    def spent(t: float) -> float:
+        return E_launch + float(_station_state(prep, t)[4]) + float(draw.energy(t))
+
+    # Step 9: monitor while E <= E_max - gamma and t < t_e.
+    if spent(s.t_b) >= threshold:
+        t_d = s.t_b
+    elif spent(s.t_e) < threshold:
+        t_d = s.t_e
+    else:
+        t_d = float(brentq(lambda t: spent(t) - threshold, s.t_b, s.t_e, xtol=1e-9, rtol=1e-14))
+    early = t_d < s.t_e - TIME_TOL
+    y_d = _station_state(prep, t_d)
+    E_station = float(y_d[4])
+    E_monitoring = float(draw.energy(t_d))
+    monitor_part = _until(prep.station, t_d)
+    monitor_part = _Track(np.append(monitor_part.t, t_d), np.vstack([monitor_part.X, y_d[:4]]),
+                          np.vstack([monitor_part.U, np.zeros((1, 2))]), np.append(monitor_part.E, y_d[4]))
+
+    # Step 12: return.
+    T_rec = uav.T_rec
+    if not early:
+        mode, ret = ReturnMode.PLANNED_LEG, prep.planned_return
+    elif execution.early_return is EarlyReturn.PLANNED_LEG:
+        mode = ReturnMode.PLANNED_LEG_EARLY
+        shift = t_d - s.t_e
+        leg = flyer.track_leg(s.recovery, y_d[:4], shift=shift)
+        ret = _join([leg, flyer.law(prep.p_r, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
+    elif execution.early_return is EarlyReturn.LINEAR_LAW and s.t_r - t_d >= T_rec * (1 - 1e-9):
+        mode = ReturnMode.LINEAR_LAW
+        ret = flyer.law(prep.p_r, t_d, s.t_r, y_d[:4])
+    else:  # HOVER, or LINEAR_LAW with less than T_rec left before t_r
+        mode = ReturnMode.HOVER
+        rest = prep.station
+        keep = rest.t > t_d
+        hover = _Track(np.concatenate([[t_d], rest.t[keep]]), np.vstack([y_d[:4], rest.X[keep]]),
+                       np.vstack([np.zeros((1, 2)), rest.U[keep]]), np.concatenate([[0.0], rest.E[keep] - y_d[4]]))
+        ret = _join([hover, prep.planned_return])
+    E_return = float(ret.E[-1])
+
+    # Checks.
+    failures = []
+
+    def fail(item: str, message: str) -> None:
+        failures.append(Failure(run, s.target, s.uav, item, message))
+
+    x_b = prep.launch.X[-1]
+    miss = (float(np.linalg.norm(x_b[:2] - s.p_m)), float(np.linalg.norm(x_b[2:])))
+    if miss[0] > ARRIVAL_POSITION_TOL or miss[1] > ARRIVAL_VELOCITY_TOL:
+        fail("launch", f"at t_b = {s.t_b:.2f} s the UAV is {miss[0]:.3g} m and {miss[1]:.3g} m/s off (p_m, 0) "
+             f"(tolerance {ARRIVAL_POSITION_TOL:g} m, {ARRIVAL_VELOCITY_TOL:g} m/s)")
+    x_r = ret.X[-1]
+    dx = x_r - np.concatenate([prep.p_r, [0.0, 0.0]])
+    vc = _least_vc_in_disk(plan.P_c, dx, RENDEZVOUS_SLACK)
+    eps = uav.epsilon
+    if vc > eps * (1 + BOUND_REL):
+        fail("recovery", f"not recovered ({mode.value}, left at {t_d:.1f} s): V_c(x_a(t_r) - (p_g(t_r), 0)) = "
+             f"{float(dx @ plan.P_c @ dx):.4g} ({vc:.4g} at best within {RENDEZVOUS_SLACK:g} m) > epsilon = {eps:g}; "
+             f"at t_r = {s.t_r:.1f} s the UAV is {float(np.linalg.norm(dx[:2])):.3g} m from the UGV")
+    E_total = E_launch + E_station + E_monitoring + E_return
+    if E_total > uav.energy_max + ENERGY_TOL:
+        fail("energy", f"spent {E_total:.1f} > E_max = {uav.energy_max:g} (launch {E_launch:.1f}, monitoring "
+             f"{E_monitoring:.1f} + {E_station:.2g} station keeping, return {E_return:.1f} by {mode.value}, "
+             f"gamma {s.gamma:.1f})")
+    flight = _join([prep.launch, monitor_part, ret])
+    speed = np.linalg.norm(flight.X[:, 2:], axis=1)
+    accel = np.linalg.norm(flight.U, axis=1)
+    i, m = int(np.argmax(speed)), int(np.argmax(accel))
+    if speed[i] > uav.v_max * (1 + BOUND_REL):
+        fail("envelope", f"|v| = {speed[i]:.6g} m/s > v_max = {uav.v_max:g} at t = {flight.t[i]:.1f} s (4)")
+    if accel[m] > uav.a_max * (1 + BOUND_REL):
+        fail("envelope", f"|a| = {accel[m]:.6g} m/s^2 > a_max = {uav.a_max:g} at t = {flight.t[m]:.1f} s (4)")
+    # Arrival: the first sample of the return with V_c <= epsilon toward the rendezvous point.
+    dxr = ret.X - np.concatenate([prep.p_r, [0.0, 0.0]])
+    at = np.flatnonzero(np.einsum("ni,ij,nj->n", dxr, plan.P_c, dxr) <= eps)
+    arrival = float(ret.t[at[0]]) if at.size else None
+
+    trace = None
+    if keep_trace:
+        E_mon = np.zeros(flight.t.size)
+        n_l, n_m = prep.launch.t.size, monitor_part.t.size
+        E_mon[n_l:n_l + n_m] = draw.energy(monitor_part.t)
+        E_mon[n_l + n_m:] = E_monitoring
+        trace = (flight.t, flight.E + E_mon)
+    duration = t_d - s.t_b
+    return SortieOutcome(
+        run=run, sortie=s.index, uav=s.uav, target=s.target, gamma=s.gamma,
+        power=E_monitoring / duration if duration > TIME_TOL else float(draw.power[0]),
+        t_l=s.t_l, t_b=s.t_b, t_e=s.t_e, t_depart=t_d, t_r=s.t_r, mode=mode,
+        energy_launch=E_launch, energy_station=E_station, energy_monitoring=E_monitoring, energy_return=E_return,
+        V_c=vc, arrival=arrival, arrival_miss=miss, speed_max=float(speed[i]), accel_max=float(accel[m]),
+        failures=tuple(failures), trace=trace,
+    )
+
+
+def simulate_plan(
+    scenario: Scenario,
+    plan: Any,
+    *,
+    runs: int = 50,
+    seed: int = 0,
+    model: MonitoringModel | None = None,
+    execution: Execution | None = None,
+    trace_run: int | None = 0,
+) -> SimulationReport:
+    """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
+    with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
+
+    Run ``r`` draws from ``SeedSequence(seed).spawn(runs)[r]``: the same seed gives the same report,
+    and run ``r`` is the same whatever ``runs``. ``trace_run``: the run whose energy traces are kept
+    (for :func:`energy_figure`), None for none. Raises ``SimulationInputError`` when the plan
+    cannot be read or executed, ``ValueError`` on bad arguments.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    model = model if model is not None else MonitoringModel()
+    execution = execution if execution is not None else Execution()
+    data = _read_plan(scenario, plan)
+    traj = UgvTrajectory(data.ugv_t, data.ugv_x, data.ugv_u, scenario.ugv_wheelbase)
+    if traj.failed:
+        k, message = next(iter(traj.failed.items()))
+        raise SimulationInputError(f"ugv: (18) cannot be integrated over interval {k}: {message}")
+    flyer = _Flyer(scenario, data.K, execution)
+    prepared = [_prepare(s, traj, flyer) for s in data.sorties]
+    report = SimulationReport(scenario=scenario.name, runs=runs, seed=seed, model=model, execution=execution,
+                              energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon)
+    for run, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
+        rng = np.random.default_rng(child)
+        for prep in prepared:
+            draw = _draw(model, rng, prep.plan, scenario.uav.energy_max)
+            report.outcomes.append(_execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run))
+    return report
+
+
+# --------------------------------------------------------------------------------------------------- figure
+
+
+def energy_figure(report: SimulationReport, path: str | Path, run: int | None = None) -> Path:
+    """Energy spent over time per UAV in one run (the report's traced run by default): one panel per UAV,
+    each sortie's curve, its ``E_max - gamma_e`` (dashed) and ``E_max``; a cross where a UAV left on energy.
+    Rendered to a temporary PNG beside ``path``, then renamed into place."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    traced = [o for o in report.outcomes if o.trace is not None and (run is None or o.run == run)]
+    if not traced:
+        raise ValueError("no energy traces in the report for that run (simulate with trace_run set)")
+    run = traced[0].run
+    traced = [o for o in traced if o.run == run]
+    uavs = sorted({o.uav for o in traced})
+    fig, axes = plt.subplots(len(uavs), 1, figsize=(10, 1.9 * len(uavs) + 1.0), sharex=True, squeeze=False)
+    E_max = report.energy_max
+    for ax, i in zip(axes[:, 0], uavs, strict=True):
+        for o in (o for o in traced if o.uav == i):
+            t, E = o.trace
+            ax.plot(t, E, color="tab:blue", lw=1.2)
+            ax.hlines(E_max - o.gamma, o.t_l, o.t_r, colors="tab:orange", linestyles="--", lw=1.0)
+            k = int(np.searchsorted(t, o.t_depart))
+            e_d = float(np.interp(o.t_depart, t, E)) if k < t.size else float(E[-1])
+            ax.plot([o.t_depart], [e_d], "x" if o.early else "o", color="tab:red" if o.early else "tab:green", ms=6)
+            ax.text(o.t_l, 0.05 * E_max, f"{o.target}", fontsize=7, color="0.3")
+        ax.axhline(E_max, color="tab:red", lw=1.0)
+        ax.set_ylim(0, 1.08 * E_max)
+        ax.set_ylabel(f"UAV {i}\nE [J]")
+        ax.grid(alpha=0.3)
+    handles = [
+        matplotlib.lines.Line2D([], [], color="tab:blue", label="energy spent (5) + monitoring draw"),
+        matplotlib.lines.Line2D([], [], color="tab:red", label="E_max"),
+        matplotlib.lines.Line2D([], [], color="tab:orange", ls="--", label="E_max - gamma_e (leave on energy)"),
+        matplotlib.lines.Line2D([], [], color="tab:red", marker="x", ls="", label="left early on energy"),
+        matplotlib.lines.Line2D([], [], color="tab:green", marker="o", ls="", label="left at planned t_e"),
+    ]
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{report.scenario}: UAV energy, run {run} of {report.runs} (seed {report.seed}); "
+                 f"{report.model.describe()}", fontsize=9)
+    top = 1.0 - 0.9 / fig.get_figheight()
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, top + 0.35 / fig.get_figheight()), ncol=3,
+               fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, top))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=DPI, format="png")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------------------------------- entry point
+
+
+def main_simulate(
+    scenario_path: str | Path, plan_path: str | Path, runs: int = 50, seed: int = 0, out_dir: str | Path | None = None
+) -> int:
+    """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S]``: print the table (and, with
+    ``out_dir``, write ``out_dir/simulation_energy.png``). Exit status 0 when no run fails, 1 when any
+    does, 2 when the scenario or plan cannot be read or executed (one message on stderr)."""
+    try:
+        scenario = load_scenario(scenario_path)
+    except ScenarioError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    path = Path(plan_path)
+    try:
+        plan = json.loads(path.read_text())
+    except FileNotFoundError:
+        print(f"error: {path}: no such plan file", file=sys.stderr)
+        return 2
+    except (OSError, UnicodeDecodeError) as err:
+        print(f"error: {path}: cannot read: {err}", file=sys.stderr)
+        return 2
+    except json.JSONDecodeError as err:
+        print(f"error: {path}: not valid JSON: {err}", file=sys.stderr)
+        return 2
+    try:
+        report = simulate_plan(scenario, plan, runs=runs, seed=seed)
+    except SimulationInputError as err:
+        print(f"error: {path}: {err}", file=sys.stderr)
+        return 2
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(format_simulation(report))
+    if out_dir is not None and report.outcomes:
+        figure = energy_figure(report, Path(out_dir) / FIGURE)
+        print(f"Wrote {figure}")
+    return 0 if report.ok else 1
