@@ -252,13 +252,20 @@ class Solver:
         return result
 
 
+#: Range of the per-node input trust-region factors: an input next to
+#: intervals of a second (where the mean is minutes) would otherwise be nearly
+#: free, and the subproblem near-degenerate in it (Clarabel then returns
+#: inaccurate solutions and the iterates chatter).
+INPUT_WEIGHT_RANGE = (0.25, 4.0)
+
+
 def input_weights(s: np.ndarray) -> np.ndarray:
     """``[N+1]``: how long each node's input acts, ``(s_{k-1} + s_k) / 2``
-    (one interval at the ends), over the mean interval
-    (``Settings.tr_inputs_by_interval``)."""
+    (one interval at the ends), over the mean interval, within
+    ``INPUT_WEIGHT_RANGE`` (``Settings.tr_inputs_by_interval``)."""
     s = np.asarray(s, float)
     padded = np.concatenate([[s[0]], s, [s[-1]]])
-    return 0.5 * (padded[:-1] + padded[1:]) / np.mean(s)
+    return np.clip(0.5 * (padded[:-1] + padded[1:]) / np.mean(s), INPUT_WEIGHT_RANGE[0], INPUT_WEIGHT_RANGE[1])
 
 
 def _adapt_weight(

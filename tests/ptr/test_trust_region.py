@@ -63,6 +63,11 @@ def test_input_weights_follow_the_intervals_each_input_acts_over() -> None:
 
     np.testing.assert_allclose(input_weights(np.array([1.0, 3.0])), [0.5, 1.0, 1.5])
     np.testing.assert_allclose(input_weights(np.full(5, 7.0)), np.ones(6))
+    # Clipped to [0.25, 4]: inputs next to very short or very long intervals.
+    s = np.array([0.01, 1.0, 100.0, 1.0, 1.0])
+    long = 50.5 / s.mean()
+    np.testing.assert_allclose(input_weights(s), [0.25, 0.25, long, long, 0.25, 0.25])
+    assert input_weights(np.array([1.0, 1.0, 1.0, 1.0, 1000.0]))[-1] == 4.0
 
 
 def test_interval_weighted_input_trust_region_reaches_the_same_optimum() -> None:
