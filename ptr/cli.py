@@ -29,6 +29,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ptr`` with ``argv`` (default: the process arguments); return the exit status."""
     args = _parser().parse_args(argv)
     import ptr
     from ptr.registry import recommended_settings

@@ -159,6 +159,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ptr-mission`` with ``argv`` (default: the process arguments); return the exit status."""
     args = _parser().parse_args(argv)
     if args.command == "plan":
         return _plan(args)

@@ -97,6 +97,7 @@ def draw(law: RecoveryLaw, plan: RecoveryPlan, gamma: float, out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m problems.monitoring.figure2 [--out PNG] [--gamma G]``: draw Fig. 2."""
     parser = argparse.ArgumentParser(description="Draw the paper's Fig. 2 for the case-study UAV.")
     parser.add_argument("--out", type=Path, default=Path("out/fig2_reachable_sets.png"))
     parser.add_argument("--gamma", type=float, default=None, help="return budget (default: gamma_max)")

@@ -134,6 +134,7 @@ def to_toml(data: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m problems.monitoring.generate --seed S --out FILE``: write one random scenario."""
     parser = argparse.ArgumentParser(description="Write a seeded random scenario (TOML).")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True)

@@ -84,6 +84,9 @@ def plan_and_check(seed: int) -> dict[str, Any]:
 
 @dataclass
 class SweepResult:
+    """All rows of a sweep (by seed), its wall time, where it ran, and the
+    seeds whose task failed (an error, not a failed plan)."""
+
     rows: list[SweepRow]
     wall_s: float
     scheduler: str
@@ -91,6 +94,7 @@ class SweepResult:
 
     @property
     def success_rate(self) -> float:
+        """Share of the scenarios planned, converged and passing the check."""
         return sum(r.ok for r in self.rows) / len(self.rows) if self.rows else 0.0
 
 
@@ -161,6 +165,7 @@ def format_table(result: SweepResult) -> str:
 
 
 def write_json(path: Path, result: SweepResult) -> None:
+    """Write the sweep's summary and rows to ``path`` atomically."""
     from problems.monitoring.plan_file import write_atomically
 
     payload = {
