@@ -171,13 +171,13 @@ def plan_sorties(
             gamma = float(ugv.gamma[j])
             rec = recovery.plan(p_m, p_r, t_r, gamma)
             t_lo = float(free_at[i])
-            track = ugv.track(t_lo, rec.t_e)
+            track = ugv.track(t_lo, rec.t_e, launch.samples)
             lau = launch.plan(p_m, *track, t_lo, rec.t_e, gamma)
             t_e_lin = t_r - law.T_rec
             if lau.t_b <= t_e_lin:
                 monitoring_linear = t_e_lin - lau.t_b
             else:  # the linear-law plan leaves earlier: launch for it alone
-                lin = launch.plan(p_m, *ugv.track(t_lo, t_e_lin), t_lo, t_e_lin, gamma)
+                lin = launch.plan(p_m, *ugv.track(t_lo, t_e_lin, launch.samples), t_lo, t_e_lin, gamma)
                 monitoring_linear = t_e_lin - lin.t_b
             free_at[i] = t_r
             sortie = Sortie(i, j, cluster.index, gamma, lau, rec, rec.t_e - lau.t_b, monitoring_linear,
