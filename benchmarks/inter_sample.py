@@ -1,0 +1,90 @@
+"""Inter-sample safety: the UGV plan with node-only constraints (the paper's
+(24)-(25)) against the continuous-time enforcement (the default).
+
+    python -m benchmarks.inter_sample [--count 20] [--seed 0] [--out benchmarks/results/inter_sample.json]
+
+For the reference scenario and ``--count`` generated ones, both ways:
+worst obstacle penetration [m] (distance inside the true ellipse), worst
+speed excess [m/s] above v_max or below 0, worst rendezvous-set excess
+(relative, during the windows) on a dense SciPy integration of every
+interval; T_f, PTR iterations, status and solve time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from problems.monitoring.check import penetration_depth
+from problems.monitoring.generate import random_scenario
+from problems.monitoring.mission import UgvPlan, integrate_interval, plan_ugv
+from problems.monitoring.reachable import recovery_law
+from problems.monitoring.scenario import Scenario, load_scenario
+from problems.monitoring.uav import CASE_STUDY
+
+
+def between_node_excess(scenario: Scenario, law, ugv: UgvPlan, samples: int = 400) -> dict[str, float]:
+    """Worst violations along the integrated path (0 when none)."""
+    window_of = {}
+    for c, (k1, k2) in zip(scenario.clusters, ugv.windows, strict=True):
+        for k in range(k1, k2):
+            window_of[k] = c
+    pen, speed, rset = 0.0, 0.0, 0.0
+    for k in range(scenario.N):
+        sol = integrate_interval(ugv.t, ugv.X, ugv.U, k, scenario.ugv_wheelbase)
+        x = sol(np.linspace(ugv.t[k], ugv.t[k + 1], samples)).T
+        speed = max(speed, float(np.max(x[:, 3] - scenario.ugv_v_max)), float(np.max(-x[:, 3])))
+        for ob in scenario.obstacles:
+            inside = x[ob.level(x[:, :2]) < 1.0, :2]
+            if inside.size:
+                pen = max(pen, float(np.max(penetration_depth(ob, inside))))
+        if k in window_of:
+            c = window_of[k]
+            for j, q in zip(c.target_ids, c.targets, strict=True):
+                d = x[:, :2] - q
+                ve = np.einsum("ni,ij,nj->n", d, law.P_e[:2, :2], d) / max(ugv.gamma[j], 1e-9)
+                vc = np.einsum("ni,ij,nj->n", d, law.P_c[:2, :2], d)
+                rset = max(rset, float(np.max(ve)) - 1.0, float(np.max(vc)) - 1.0)
+    return {"obstacle_penetration_m": pen, "speed_excess_mps": max(speed, 0.0), "rendezvous_excess_rel": max(rset, 0.0)}
+
+
+def compare(name: str, scenario: Scenario) -> list[dict]:
+    law = recovery_law(scenario.uav)
+    rows = []
+    for mode, between in (("node-only", 0), ("continuous", None)):
+        t0 = time.perf_counter()
+        ugv = plan_ugv(scenario, law, between_nodes=between)
+        wall = time.perf_counter() - t0
+        res = ugv.result
+        row = {
+            "scenario": name, "mode": mode, "status": res.status.label, "T_f": float(ugv.t[-1]),
+            "iterations": res.iterations, "solve_s": res.timings["total"], "compile_s": ugv.compile_s,
+            "wall_s": wall, **between_node_excess(scenario, law, ugv),
+        }
+        rows.append(row)
+        print(f"{name:>20} {mode:>10} {row['status']:>15} T_f {row['T_f']:8.1f}  it {row['iterations']:4d}  "
+              f"{row['solve_s']:6.1f} s  obstacle {row['obstacle_penetration_m']:7.1f} m  "
+              f"speed +{row['speed_excess_mps']:6.2f} m/s  sets +{row['rendezvous_excess_rel']:7.3f}", flush=True)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--count", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/inter_sample.json"))
+    args = parser.parse_args()
+    rows = compare("reference", load_scenario(CASE_STUDY))
+    for seed in range(args.seed, args.seed + args.count):
+        rows += compare(f"random-{seed}", random_scenario(seed)[0])
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
