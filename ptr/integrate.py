@@ -48,3 +48,42 @@ def foh_flow(
         return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     return jax.lax.fori_loop(0, substeps, step, jnp.asarray(x_k))
+
+
+def foh_flow_points(
+    f: Dynamics,
+    x_k: jax.Array,
+    u_k: jax.Array,
+    u_next: jax.Array,
+    s_k: jax.Array,
+    p: jax.Array,
+    c: Mapping[str, Any],
+    substeps: int,
+    points: int,
+) -> jax.Array:
+    """States ``[points, nx]`` at ``tau = i / (points + 1)``, ``i = 1..points``,
+    of one interval from ``x(0) = x_k``: one pass of RK4 over the
+    ``points + 1`` equal segments, each with ``ceil(substeps / (points + 1))``
+    steps (at least 2), in a ``lax.scan`` (traced once)."""
+    segments = points + 1
+    per = max(2, -(-substeps // segments))
+    h = 1.0 / (segments * per)
+
+    def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
+        u = u_k + tau * (u_next - u_k)
+        return s_k * f(x, u, p, c)
+
+    def step(i: jax.Array, x: jax.Array) -> jax.Array:
+        tau = i * h
+        k1 = rhs(tau, x)
+        k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
+        k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
+        k4 = rhs(tau + h, x + h * k3)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def segment(x: jax.Array, j: jax.Array) -> tuple[jax.Array, jax.Array]:
+        x = jax.lax.fori_loop(0, per, lambda i, xx: step(j * per + i, xx), x)
+        return x, x
+
+    _, states = jax.lax.scan(segment, jnp.asarray(x_k), jnp.arange(points))
+    return states

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ptr.discretize import discretize
-from ptr.integrate import foh_flow
+from ptr.integrate import foh_flow_points
 from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
 from ptr.scaling import AffineScaling
 
@@ -103,6 +103,23 @@ def _linearize_nodes(
     return LinearizedFunction(value.reshape(n * m), coeff.reshape(n * m, -1), offset.reshape(n * m))
 
 
+def _interior_states(
+    problem: Problem, Z: jax.Array, c: Mapping[str, Any], substeps: int, points: int
+) -> tuple[jax.Array, jax.Array]:
+    """States ``[N, points, nx]`` at the points inside every interval, and their
+    Jacobians ``[N, points, nx, nz]`` with respect to the packed interval
+    variables ``(x_k, u_k, u_{k+1}, s_k, p)``: one integration per interval,
+    shared by every constraint imposed between the nodes."""
+    nx, nu = problem.nx, problem.nu
+
+    def flow(z: jax.Array) -> jax.Array:
+        x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
+        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
+        return foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps, points)
+
+    return jax.vmap(flow)(Z), jax.vmap(jax.jacfwd(flow))(Z)
+
+
 def _linearize_between(
     problem: Problem,
     con: NonconvexConstraint,
@@ -111,28 +128,46 @@ def _linearize_between(
     Z_hat: jax.Array,
     Dz: jax.Array,
     c: Mapping[str, Any],
-    substeps: int,
+    interior: tuple[jax.Array, jax.Array] | None,
 ) -> LinearizedFunction:
-    """Expand ``fn`` at the points between the nodes of every interval in ``Z``
-    (rows of packed ``(x_k, u_k, u_{k+1}, s_k, p)``), through the interval's flow."""
+    """Expand ``fn`` at the points between the nodes of the intervals in ``Z``
+    (rows of packed ``(x_k, u_k, u_{k+1}, s_k, p)``), through the interval's
+    flow: ``interior`` holds those intervals' states at the points and their
+    Jacobians (:func:`_interior_states`), and the chain rule does the rest.
+    A ``per_interval`` constraint is a function of the packed row itself."""
     nx, nu = problem.nx, problem.nu
-    M = con.between_nodes
-    taus = [(i + 1) / (M + 1) for i in range(M)]
+    if con.per_interval:
 
-    def packed(z: jax.Array) -> jax.Array:
-        x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
-        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
-        if con.per_interval:
+        def packed(z: jax.Array) -> jax.Array:
+            x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
+            s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
             value = con.fn(x_k, u_k, u_next, s_k, p_, c)
             return jnp.atleast_1d(jnp.asarray(value, dtype=jnp.float64)) / con.scale
-        values = []
-        for tau in taus:
-            x = foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, max(2, round(substeps * tau)), tau)
-            values.append(fn(x, u_k + tau * (u_next - u_k), p_, c) / con.scale)
-        return jnp.concatenate(values)
 
-    value = jax.vmap(packed)(Z)  # [n, M * m]
-    jac = jax.vmap(jax.jacfwd(packed))(Z)  # [n, M * m, nz]
+        value = jax.vmap(packed)(Z)  # [n, m]
+        jac = jax.vmap(jax.jacfwd(packed))(Z)  # [n, m, nz]
+    else:
+        Xm, Jm = interior  # [n, M, nx], [n, M, nx, nz]
+        M = con.between_nodes
+        taus = jnp.array([(i + 1) / (M + 1) for i in range(M)])
+        u_k, u_next = Z[:, nx : nx + nu], Z[:, nx + nu : nx + 2 * nu]
+        p_ = Z[:, nx + 2 * nu + 1 :]
+        Um = u_k[:, None, :] + taus[None, :, None] * (u_next - u_k)[:, None, :]  # [n, M, nu]
+
+        def g(x: jax.Array, u: jax.Array, pp: jax.Array) -> jax.Array:
+            return fn(x, u, pp, c) / con.scale
+
+        over_points = (0, 0, None)
+        value = jax.vmap(jax.vmap(g, over_points))(Xm, Um, p_)  # [n, M, m]
+        gx, gu, gp = jax.vmap(jax.vmap(jax.jacfwd(g, argnums=(0, 1, 2)), over_points))(Xm, Um, p_)
+        jac = jnp.einsum("nkmx,nkxz->nkmz", gx, Jm)
+        w = taus[None, :, None, None]
+        jac = jac.at[..., nx : nx + nu].add((1.0 - w) * gu)
+        jac = jac.at[..., nx + nu : nx + 2 * nu].add(w * gu)
+        jac = jac.at[..., nx + 2 * nu + 1 :].add(gp)
+        n, _, m = value.shape
+        value = value.reshape(n, M * m)
+        jac = jac.reshape(n, M * m, -1)
     coeff = jac * Dz[None, None, :]
     offset = value - jnp.einsum("kmj,kj->km", coeff, Z_hat)
     n, mm = value.shape
@@ -178,8 +213,16 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
             else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Zn.shape[1])), jnp.zeros(0))
             for fn, idx, sc in zip(con_fns, con_nodes, con_scales, strict=True)
         )
+        # The states between the nodes, integrated once per number of points.
+        interior = {
+            M: _interior_states(problem, Z, c, substeps, M)
+            for M in sorted({con.between_nodes for con in problem.nonconvex_constraints if con.between_nodes > 0})
+        }
         interval_constraints = tuple(
-            _linearize_between(problem, con, fn, Z[idx], Z_hat[idx], Dz, c, substeps)
+            _linearize_between(
+                problem, con, fn, Z[idx], Z_hat[idx], Dz, c,
+                None if con.per_interval else tuple(a[idx] for a in interior[con.between_nodes]),
+            )
             if con.on_intervals > 0 and idx.size
             else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Z.shape[1])), jnp.zeros(0))
             for con, fn, idx in zip(problem.nonconvex_constraints, con_fns, con_intervals, strict=True)

@@ -109,3 +109,75 @@ def test_per_interval_constraint_refuses_between_nodes() -> None:
     con = ptr.NonconvexConstraint(name="g", fn=lambda x, u, u1, s, p, c: x[0], per_interval=True, between_nodes=2)
     with pytest.raises(ValueError, match="per_interval"):
         replace(make(), nonconvex_constraints=(con,))
+
+
+def test_interior_points_match_a_plain_rk4_flow_to_each_point() -> None:
+    from ptr.integrate import foh_flow, foh_flow_points
+
+    def f(x, u, p, c):
+        return jnp.array([x[1], -jnp.sin(x[0]) + u[0]])
+
+    x0, u0, u1, s = jnp.array([0.3, -0.2]), jnp.array([0.5]), jnp.array([-1.0]), jnp.array(2.0)
+    pts = foh_flow_points(f, x0, u0, u1, s, jnp.zeros(0), {}, 64, 3)
+    for i, tau in enumerate((0.25, 0.5, 0.75)):
+        ref = foh_flow(f, x0, u0, u1, s, jnp.zeros(0), {}, 400, tau)
+        np.testing.assert_allclose(pts[i], ref, atol=1e-9)
+
+
+def test_between_node_linearization_matches_scipy_and_finite_differences() -> None:
+    """The model's constraint values at the points inside the intervals equal
+    the constraint on a SciPy integration of the interval, and its Jacobian
+    (chain rule through the shared interior flow) equals finite differences."""
+    from ptr.linearize import make_model
+    from ptr.scaling import make_scaling
+
+    problem = uo.make(N=6)
+    M = 3
+    cons = tuple(replace(c, between_nodes=M) for c in problem.nonconvex_constraints)
+    problem = replace(problem, nonconvex_constraints=cons)
+    rng = np.random.default_rng(1)
+    guess = problem.guess({})
+    X = guess.X + 0.05 * rng.normal(size=guess.X.shape)
+    U = guess.U + 0.3 * rng.normal(size=guess.U.shape)
+    s = guess.s * (1 + 0.1 * rng.normal(size=guess.s.shape))
+    p = np.zeros(0)
+    scaling = make_scaling(problem, guess)
+    model = make_model(problem, scaling, 40)
+    lin = model(X, U, s, p, {}).interval_constraints[0]
+    con = problem.nonconvex_constraints[0]
+    f = jax.jit(lambda x, u: problem.dynamics(x, u, p, {}))
+    # Values: SciPy through each interval, the constraint at tau = 1/4, 1/2, 3/4.
+    expected = []
+    for k in problem.interval_indices(con):
+        t0, t1 = 0.0, s[k]
+
+        def rhs(t, x, k=k):
+            return np.asarray(f(x, U[k] + t / s[k] * (U[k + 1] - U[k])))
+
+        taus = [(i + 1) / (M + 1) for i in range(M)]
+        sol = solve_ivp(rhs, (t0, t1), X[k], t_eval=[tau * s[k] for tau in taus], rtol=1e-11, atol=1e-11)
+        for i, tau in enumerate(taus):
+            u = U[k] + tau * (U[k + 1] - U[k])
+            expected.append(np.atleast_1d(np.asarray(con.fn(sol.y[:, i], u, p, {}))) / con.scale)
+    np.testing.assert_allclose(np.asarray(lin.value), np.concatenate(expected), atol=1e-6)
+    # Jacobian: perturb one packed variable of interval 2 at a time.
+    nx, nu = problem.nx, problem.nu
+    k = 2
+    Dz = np.concatenate([scaling.x_scale, scaling.u_scale, scaling.u_scale, [scaling.s_scale], scaling.p_scale])
+    m = np.size(con.fn(X[0], U[0], p, {}))
+    rows = slice(k * M * m, (k + 1) * M * m)
+    jac = np.asarray(lin.coeff)[rows] / Dz
+    eps = 1e-6
+    for j in range(nx + 2 * nu + 1):
+        Xp, Up, sp = X.copy(), U.copy(), s.copy()
+        if j < nx:
+            Xp[k, j] += eps
+        elif j < nx + nu:
+            Up[k, j - nx] += eps
+        elif j < nx + 2 * nu:
+            Up[k + 1, j - nx - nu] += eps
+        else:
+            sp[k] += eps
+        vp = np.asarray(model(Xp, Up, sp, p, {}).interval_constraints[0].value)[rows]
+        fd = (vp - np.asarray(lin.value)[rows]) / eps
+        np.testing.assert_allclose(jac[:, j], fd, rtol=1e-4, atol=1e-5)
