@@ -185,6 +185,11 @@ def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> 
 #: imposed (speed bound, obstacle keep-outs, rendezvous sets during windows).
 BETWEEN_NODES = 7
 
+#: Relative margin of the rendezvous sets at the points between the window
+#: nodes: the path between two points may bulge past them by a few 1e-3 (seen:
+#: 2e-3 on a generated scenario), against the plan checker's 1e-3 slack.
+RENDEZVOUS_MARGIN = 5e-3
+
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
     """Inflation [m] of every obstacle so that the path between two constraint
@@ -280,7 +285,8 @@ def ugv_problem(
             d = x[0:2] - q
             vc = jnp.einsum("ji,ik,jk->j", d, Pc, d)
             ve = jnp.einsum("ji,ik,jk->j", d, Pe_n, d)
-            return jnp.concatenate([vc - 1.0, ve - p[ids]])
+            shrink = 1.0 - RENDEZVOUS_MARGIN
+            return jnp.concatenate([vc - shrink, ve - shrink * p[ids]])
 
         return fn
 
