@@ -9,8 +9,12 @@
   inside): how often PTR converges (else the plan uses the linear law), and
   the iterations and times;
 * a launch from a UGV on a straight line at 10 m/s, with the case study's
-  weights (w_e^l = 0) and with w_e^l = 0.01, and a sweep of ``--sweep``
-  launches toward targets ahead of it.
+  weights (w_e^l = 0) and with w_e^l = 0.01, and sweeps of ``--sweep``
+  launches toward targets ahead of the UGV on three tracks at 10 m/s: the
+  straight line, a circle arc of radius 1500 m, and 90-degree turns of radius
+  400 m every 400 s, alternately left and right: how often PTR converges and
+  its solution is used (else the plan uses the certified backup flight), the
+  iterations, the times, and how much later the backup would arrive.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from problems.monitoring.launch import LaunchPlanner
+from problems.monitoring.launch import LaunchPlanner, hermite
 from problems.monitoring.reachable import recovery_law
 from problems.monitoring.recovery import RecoveryPlanner
 from problems.monitoring.uav import case_study_uav
@@ -96,40 +100,91 @@ def bench_launch(repeats: int) -> list[dict]:
             t0 = time.perf_counter()
             plan = planner.plan(np.array([5000.0, 800.0]), tt, P, V, 100.0, 1500.0, uav.gamma_max)
             times.append(time.perf_counter() - t0)
-        out.append({"w_energy": w_e, "build_s": t_build, "converged": plan.converged, "iterations": plan.iterations,
+        out.append({"w_energy": w_e, "build_s": t_build, "converged": plan.converged, "optimized": plan.optimized,
+                    "iterations": plan.iterations,
                     "t_l": plan.t_l, "t_b": plan.t_b, "energy": plan.energy,
                     "warm_solve_s": statistics.median(times)})
     return out
 
 
-def launch_sweep(count: int) -> dict:
-    """Launches toward targets ahead of a UGV on a straight line: the target
-    0.5-5 km ahead of the UGV's position at t_lo and within 1.5 km of its path,
-    windows of 10-25 minutes, return budgets of 2000-6000."""
+#: UGV tracks of the launch sweeps (see ugv_track).
+TRACKS = ("line", "arc", "turns")
+
+
+def ugv_track(kind: str, horizon: float = 4000.0, samples: int = 200, speed: float = 10.0) -> tuple[np.ndarray, ...]:
+    """``(t[samples], p[samples, 2], v[samples, 2])`` of a UGV at ``speed`` from
+    the origin, heading along x: ``"line"``; ``"arc"``, a circle of radius
+    1500 m turning left; ``"turns"``, 90-degree turns of radius 400 m every
+    400 s, alternately left and right (integrated on a 0.05 s grid)."""
+    t = np.linspace(0.0, horizon, samples)
+    if kind == "line":
+        return t, np.column_stack([speed * t, 0 * t]), np.column_stack([np.full_like(t, speed), 0 * t])
+    if kind == "arc":
+        R = 1500.0
+        a = speed / R * t
+        return t, R * np.column_stack([np.sin(a), 1 - np.cos(a)]), speed * np.column_stack([np.cos(a), np.sin(a)])
+    if kind != "turns":
+        raise ValueError(f"unknown track {kind!r}; known: {', '.join(TRACKS)}")
+    R, period = 400.0, 400.0
+    fine = np.linspace(0.0, horizon, round(horizon / 0.05) + 1)
+    phase = np.mod(fine, period)
+    turning = phase < np.pi / 2 * R / speed
+    sign = np.where(np.floor(fine / period) % 2 == 0, 1.0, -1.0)
+    rate = np.where(turning, sign * speed / R, 0.0)
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(fine))])
+    vel = speed * np.column_stack([np.cos(heading), np.sin(heading)])
+    pos = np.concatenate([np.zeros((1, 2)), np.cumsum(0.5 * (vel[1:] + vel[:-1]) * np.diff(fine)[:, None], axis=0)])
+    return (t, np.column_stack([np.interp(t, fine, pos[:, i]) for i in range(2)]),
+            np.column_stack([np.interp(t, fine, vel[:, i]) for i in range(2)]))
+
+
+def launch_sweep(count: int, track: str = "line") -> dict:
+    """Launches toward targets ahead of the UGV on ``track``: the target 0.5-5
+    km along the UGV's path from its position at t_lo and within 1.5 km of it
+    (sideways), windows of 10-25 minutes, return budgets of 2000-6000. Times
+    are wall-clock per ``plan`` (guess, PTR, checks), after one untimed plan."""
     uav = case_study_uav()
-    tt = np.linspace(0.0, 4000.0, 200)
-    P = np.column_stack([10.0 * tt, 0 * tt])
-    V = np.column_stack([np.full_like(tt, 10.0), 0 * tt])
+    tt, P, V = ugv_track(track)
     planner = LaunchPlanner(uav, horizon=4000.0)
     rng = np.random.default_rng(3)
-    rows = []
+    cases = []
     for _ in range(count):
         t_lo = rng.uniform(0, 2000)
         t_hi = t_lo + rng.uniform(600, 1500)
-        p_m = np.array([10 * t_lo + rng.uniform(500, 5000), rng.uniform(-1500, 1500)])
-        gamma = rng.uniform(2000, 6000)
+        ahead = t_lo + rng.uniform(50, 500)  # 0.5-5 km at 10 m/s
+        pg, vg = hermite(tt, P, V, ahead, xp=np)
+        side = np.array([-vg[1], vg[0]]) / np.linalg.norm(vg)
+        cases.append((pg + rng.uniform(-1500, 1500) * side, t_lo, t_hi, rng.uniform(2000, 6000)))
+    if cases:
+        planner.plan(cases[0][0], tt, P, V, *cases[0][1:])  # not timed
+    rows = []
+    for p_m, t_lo, t_hi, gamma in cases:
         t0 = time.perf_counter()
         plan = planner.plan(p_m, tt, P, V, t_lo, t_hi, gamma)
+        seconds = time.perf_counter() - t0
         rows.append({"p_m": p_m.tolist(), "t_lo": t_lo, "t_hi": t_hi, "gamma": gamma, "converged": plan.converged,
-                     "iterations": plan.iterations, "seconds": time.perf_counter() - t0, "t_b": plan.t_b})
+                     "optimized": plan.optimized, "iterations": plan.iterations, "seconds": seconds,
+                     "t_b": plan.t_b, "t_b_backup": float(plan.backup.t[-1]) if plan.backup is not None else None,
+                     "message": plan.message})
     conv = [r for r in rows if r["converged"]]
+    later = [r["t_b_backup"] - r["t_b"] for r in rows if r["optimized"] and r["t_b_backup"] is not None]
     return {
+        "track": track,
         "count": count,
         "converged": len(conv),
+        "optimized": sum(r["optimized"] for r in rows),
         "iterations_median": statistics.median([r["iterations"] for r in conv]) if conv else None,
-        "seconds_median": statistics.median([r["seconds"] for r in rows]),
+        "iterations_max": max(r["iterations"] for r in conv) if conv else None,
+        "seconds_median": statistics.median([r["seconds"] for r in rows]) if rows else None,
+        "seconds_max": max(r["seconds"] for r in rows) if rows else None,
+        "backup_later_median_s": statistics.median(later) if later else None,
+        "backup_later_max_s": max(later) if later else None,
         "rows": rows,
     }
+
+
+def _seconds(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f} s"
 
 
 def main() -> None:
@@ -140,7 +195,7 @@ def main() -> None:
     args = parser.parse_args()
     rec = bench_recovery(args.repeats, args.sweep)
     lau = bench_launch(args.repeats)
-    lsw = launch_sweep(args.sweep)
+    sweeps = {track: launch_sweep(args.sweep, track) for track in TRACKS}
     b = rec["border"]
     print(f"reachable-set SDP {1e3 * rec['sdp_s']:.0f} ms; recovery solver build (JIT + CVXPY) {rec['build_s']:.2f} s")
     print(f"recovery from the border of R_K: T_rec {b['T_rec']:.1f} s -> {b['T_optimized']:.1f} s; "
@@ -151,14 +206,21 @@ def main() -> None:
           f"max {s['iterations_max']}; time median {1e3 * s['seconds_median']:.0f} ms, max "
           f"{1e3 * s['seconds_max']:.0f} ms")
     for r in lau:
-        print(f"launch (w_e^l = {r['w_energy']:g}): converged {r['converged']}, {r['iterations']} iterations, "
-              f"t_l {r['t_l']:.1f} s, t_b {r['t_b']:.1f} s, energy {r['energy']:.0f}, "
+        print(f"launch (w_e^l = {r['w_energy']:g}): converged {r['converged']}, optimized {r['optimized']}, "
+              f"{r['iterations']} iterations, t_l {r['t_l']:.1f} s, t_b {r['t_b']:.1f} s, energy {r['energy']:.0f}, "
               f"warm {1e3 * r['warm_solve_s']:.0f} ms (build {r['build_s']:.2f} s)")
-    print(f"launch sweep: {lsw['converged']}/{lsw['count']} converged; iterations median "
-          f"{lsw['iterations_median']}; time median {1e3 * lsw['seconds_median']:.0f} ms")
+    for track, lsw in sweeps.items():
+        if not lsw["count"]:
+            continue
+        print(f"launch sweep ({track}): {lsw['converged']}/{lsw['count']} converged, {lsw['optimized']} optimized "
+              f"(else the backup); iterations median {lsw['iterations_median']}, max {lsw['iterations_max']}; "
+              f"time median {1e3 * lsw['seconds_median']:.0f} ms, max {1e3 * lsw['seconds_max']:.0f} ms; "
+              f"the backup would arrive {_seconds(lsw['backup_later_median_s'])} later (median), "
+              f"{_seconds(lsw['backup_later_max_s'])} (max)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"recovery": rec, "launch": lau, "launch_sweep": lsw}, indent=1))
+    tmp.write_text(json.dumps({"recovery": rec, "launch": lau, "launch_sweep": sweeps["line"],
+                               "launch_sweeps_curved": {k: v for k, v in sweeps.items() if k != "line"}}, indent=1))
     tmp.replace(args.out)
     print(f"wrote {args.out}")
 
