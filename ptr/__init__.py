@@ -26,7 +26,7 @@ from ptr.problem import (
     TimeMode,
     Variables,
 )
-from ptr.registry import available, get, register
+from ptr.registry import available, get, recommended_settings, register
 from ptr.result import IterationRecord, Result
 from ptr.settings import ConvexSolver, Settings
 from ptr.solver import Solver, solve
@@ -50,6 +50,7 @@ __all__ = [
     "Variables",
     "available",
     "get",
+    "recommended_settings",
     "register",
     "solve",
 ]

@@ -217,7 +217,12 @@ class Solver:
                 and defect <= settings.tol_defect
                 and violation <= settings.tol_feasibility
             ):
-                status, message = Status.CONVERGED, Status.CONVERGED.message
+                status = Status.CONVERGED
+                reason = (
+                    f"step {step:.2e} <= tol_step" if step <= settings.tol_step
+                    else f"cost change <= tol_cost = {settings.tol_cost:g} (relative)"
+                )
+                message = f"{Status.CONVERGED.message} ({reason})"
                 break
 
         t_total = time.perf_counter() - t_start

@@ -10,7 +10,7 @@ class Status(enum.Enum):
 
     CONVERGED = (
         "converged",
-        "step, virtual control, buffers and dynamics defect are all below their tolerances",
+        "step or cost change, virtual control, buffers and dynamics defect are all below their tolerances",
     )
     MAX_ITERATIONS = (
         "max_iterations",
