@@ -58,13 +58,14 @@ from problems.monitoring.scenario import Scenario
 #: A scaled defect of 1e-5 is 0.1 m in position, well inside the plan
 #: checker's 1 m. The trust-region weight may not relax below 1e-3: at 2e-4 the
 #: steps grew past where the turning dynamics' linearization holds and PTR
-#: diverged. 40 RK4 substeps per (minutes-long) interval keep the turning
+#: diverged. Generated scenarios need up to ~500 iterations (4 of 10 in a
+#: sweep had not converged at 500): the cap is 800. 40 RK4 substeps per (minutes-long) interval keep the turning
 #: dynamics accurate to millimetres.
 UGV_SETTINGS = ptr.Settings(
     verbose=False,
     tol_cost=1e-5,
     tol_defect=1e-5,
-    max_iterations=500,
+    max_iterations=800,
     rk4_substeps=40,
     w_tr=1e-2,
     w_tr_min=1e-3,
@@ -186,9 +187,10 @@ def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> 
 BETWEEN_NODES = 7
 
 #: Relative margin of the rendezvous sets at the points between the window
-#: nodes: the path between two points may bulge past them by a few 1e-3 (seen:
-#: 2e-3 on a generated scenario), against the plan checker's 1e-3 slack.
-RENDEZVOUS_MARGIN = 5e-3
+#: nodes: the path between two points may bulge past them (seen: up to 8.4e-3
+#: in a sweep of generated scenarios with a 5e-3 margin), against the plan
+#: checker's 1e-3 slack. 2e-2 of the level is 1 % of the distance to the target.
+RENDEZVOUS_MARGIN = 2e-2
 
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
