@@ -59,8 +59,8 @@ from problems.monitoring.scenario import Scenario
 #: checker's 1 m. The trust-region weight may not relax below 1e-3: at 2e-4 the
 #: steps grew past where the turning dynamics' linearization holds and PTR
 #: diverged. Generated scenarios need up to ~500 iterations (4 of 10 in a
-#: sweep had not converged at 500): the cap is 800. 40 RK4 substeps per (minutes-long) interval keep the turning
-#: dynamics accurate to millimetres.
+#: sweep had not converged at 500): the cap is 800. 40 RK4 substeps per
+#: (minutes-long) interval keep the turning dynamics accurate to millimetres.
 UGV_SETTINGS = ptr.Settings(
     verbose=False,
     tol_cost=1e-5,
