@@ -118,7 +118,6 @@ the files. :func:`main_check` is the command-line entry (exit 0, 1 or 2).
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -130,7 +129,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, solve_continuous_lyapunov
 
-from problems.monitoring.scenario import Obstacle, Scenario, ScenarioError, load_scenario
+from problems.monitoring.inputs import InputError, read_inputs
+from problems.monitoring.scenario import Obstacle, Scenario
 
 FORMAT = "ptr-mission-plan/1"
 STATUSES = ("converged", "max_iterations", "infeasible", "failed")
@@ -1320,27 +1320,15 @@ def main_check(scenario_path: str | Path, plan_path: str | Path) -> int:
     holds, 1 on violations, 2 when the scenario or plan cannot be read or the
     plan does not follow the format (one message on stderr)."""
     try:
-        scenario = load_scenario(scenario_path)
-    except ScenarioError as err:
+        scenario, plan = read_inputs(scenario_path, plan_path)
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
-    path = Path(plan_path)
-    try:
-        plan = json.loads(path.read_text())
-    except FileNotFoundError:
-        print(f"error: {path}: no such plan file", file=sys.stderr)
-        return 2
-    except (OSError, UnicodeDecodeError) as err:
-        print(f"error: {path}: cannot read: {err}", file=sys.stderr)
-        return 2
-    except json.JSONDecodeError as err:
-        print(f"error: {path}: not valid JSON: {err}", file=sys.stderr)
         return 2
     report = check_plan(scenario, plan)
     print(format_report(report))
     bad = report.malformed
     if bad:
         more = f" (and {len(bad) - 1} more format problems)" if len(bad) > 1 else ""
-        print(f"error: {path}: {bad[0].where}: {bad[0].message}{more}", file=sys.stderr)
+        print(f"error: {plan_path}: {bad[0].where}: {bad[0].message}{more}", file=sys.stderr)
         return 2
     return 0 if report.ok else 1

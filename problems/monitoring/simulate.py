@@ -82,7 +82,6 @@ from __future__ import annotations
 
 import enum
 import itertools
-import json
 import math
 import os
 import sys
@@ -97,7 +96,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from problems.monitoring.check import UgvTrajectory
-from problems.monitoring.scenario import Scenario, ScenarioError, load_scenario
+from problems.monitoring.inputs import InputError, read_inputs
+from problems.monitoring.scenario import Scenario
 
 FORMAT = "ptr-mission-plan/1"
 RTOL = ATOL = 1e-9  # solve_ivp (DOP853)
@@ -974,26 +974,14 @@ def main_simulate(
     ``out_dir``, write ``out_dir/simulation_energy.png``). Exit status 0 when no run fails, 1 when any
     does, 2 when the scenario or plan cannot be read or executed (one message on stderr)."""
     try:
-        scenario = load_scenario(scenario_path)
-    except ScenarioError as err:
+        scenario, plan = read_inputs(scenario_path, plan_path)
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
-    path = Path(plan_path)
-    try:
-        plan = json.loads(path.read_text())
-    except FileNotFoundError:
-        print(f"error: {path}: no such plan file", file=sys.stderr)
-        return 2
-    except (OSError, UnicodeDecodeError) as err:
-        print(f"error: {path}: cannot read: {err}", file=sys.stderr)
-        return 2
-    except json.JSONDecodeError as err:
-        print(f"error: {path}: not valid JSON: {err}", file=sys.stderr)
         return 2
     try:
         report = simulate_plan(scenario, plan, runs=runs, seed=seed)
     except SimulationInputError as err:
-        print(f"error: {path}: {err}", file=sys.stderr)
+        print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
