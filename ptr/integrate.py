@@ -16,6 +16,24 @@ import jax.numpy as jnp
 Dynamics = Callable[..., jax.Array]
 
 
+def _foh_rhs(f: Dynamics, u_k, u_next, s_k, p, c) -> Callable[[jax.Array, jax.Array], jax.Array]:
+    """``dx/dtau = s_k f(x, (1 - tau) u_k + tau u_{k+1}, p, c)``."""
+
+    def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
+        return s_k * f(x, u_k + tau * (u_next - u_k), p, c)
+
+    return rhs
+
+
+def _rk4_step(rhs: Callable[[jax.Array, jax.Array], jax.Array], tau: jax.Array, x: jax.Array, h: float) -> jax.Array:
+    """One classical RK4 step of ``dx/dtau = rhs(tau, x)`` from ``tau``."""
+    k1 = rhs(tau, x)
+    k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
+    k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
+    k4 = rhs(tau + h, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def foh_flow(
     f: Dynamics,
     x_k: jax.Array,
@@ -34,20 +52,8 @@ def foh_flow(
     (traced once, whatever the number of substeps).
     """
     h = tau_end / substeps
-
-    def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
-        u = u_k + tau * (u_next - u_k)
-        return s_k * f(x, u, p, c)
-
-    def step(i: int, x: jax.Array) -> jax.Array:
-        tau = i * h
-        k1 = rhs(tau, x)
-        k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
-        k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
-        k4 = rhs(tau + h, x + h * k3)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    return jax.lax.fori_loop(0, substeps, step, jnp.asarray(x_k))
+    rhs = _foh_rhs(f, u_k, u_next, s_k, p, c)
+    return jax.lax.fori_loop(0, substeps, lambda i, x: _rk4_step(rhs, i * h, x, h), jnp.asarray(x_k))
 
 
 def foh_flow_points(
@@ -68,21 +74,10 @@ def foh_flow_points(
     segments = points + 1
     per = max(2, -(-substeps // segments))
     h = 1.0 / (segments * per)
-
-    def rhs(tau: jax.Array, x: jax.Array) -> jax.Array:
-        u = u_k + tau * (u_next - u_k)
-        return s_k * f(x, u, p, c)
-
-    def step(i: jax.Array, x: jax.Array) -> jax.Array:
-        tau = i * h
-        k1 = rhs(tau, x)
-        k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
-        k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
-        k4 = rhs(tau + h, x + h * k3)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    rhs = _foh_rhs(f, u_k, u_next, s_k, p, c)
 
     def segment(x: jax.Array, j: jax.Array) -> tuple[jax.Array, jax.Array]:
-        x = jax.lax.fori_loop(0, per, lambda i, xx: step(j * per + i, xx), x)
+        x = jax.lax.fori_loop(0, per, lambda i, xx: _rk4_step(rhs, (j * per + i) * h, xx, h), x)
         return x, x
 
     _, states = jax.lax.scan(segment, jnp.asarray(x_k), jnp.arange(points))
