@@ -1,0 +1,232 @@
+"""PTR vs OpenSCvx 0.5.2 on OpenSCvx's own example problems.
+
+    python -m benchmarks.openscvx_peer [--repeats 5] [--cases dubins_car,...]
+        [--openscvx-python /work/venv-openscvx/bin/python] [--out benchmarks/results/openscvx_peer.json]
+
+For each case (``benchmarks/peer_problems.py``: Dubins car, brachistochrone,
+double-integrator drone racing through 10 gates, 6-DoF quadrotor around 3
+ellipsoids), both tools solve the same problem from the same guess:
+
+* PTR here, in-process (compile once, then ``--repeats`` warm solves; the
+  median is reported) and as a cold process (a fresh ``python -c``: imports,
+  JIT, CVXPY canonicalization, one solve; the wall time of the whole process);
+* OpenSCvx in a subprocess of its own virtualenv
+  (``benchmarks/openscvx_runner.py``, JSON over stdout): ``initialize()``,
+  one solve, then ``--repeats`` times ``reset()`` + ``solve()``; and cold, a
+  fresh process that builds, initializes and solves once.
+
+Both answers are judged the same way (``peer_problems.true_defect`` and
+``path_violation``): the returned nodes and first-order-hold inputs are
+re-integrated with scipy (DOP853, tolerance 1e-12) from every node, and the
+path constraints (state bounds, obstacles) are checked on 40 instants of every
+interval. OpenSCvx's defect is also given under the input interpolation its
+0.5.2 integrator actually uses (``u_k + n/(n-1) tau (u_{k+1} - u_k)``, see
+``benchmarks/README.md``).
+
+Without OpenSCvx's virtualenv (``--openscvx-python`` missing) only PTR runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNNER = Path(__file__).resolve().parent / "openscvx_runner.py"
+DEFAULT_OPENSCVX_PYTHON = "/work/venv-openscvx/bin/python"
+
+COLD_PTR = """
+import ptr
+from benchmarks import peer_problems as pp
+case = pp.CASES[{name!r}]()
+result = ptr.Solver(case.problem, case.settings).solve()
+print(result.status.label, result.tf)
+"""
+
+
+def _env() -> dict:
+    return {**os.environ, "PYTHONWARNINGS": "ignore", "PYTHONPATH": str(ROOT)}
+
+
+def ptr_cold(name: str) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", COLD_PTR.format(name=name)], check=True, env=_env(), cwd=ROOT,
+                   stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def run_ptr(name: str, repeats: int) -> dict:
+    import ptr
+    from benchmarks import peer_problems as pp
+
+    case = pp.CASES[name]()
+    t0 = time.perf_counter()
+    solver = ptr.Solver(case.problem, case.settings)
+    t_build = time.perf_counter() - t0
+    first = solver.solve()
+    warm = [solver.solve() for _ in range(repeats)]
+    times = [r.timings["total"] for r in warm]
+    r = warm[sorted(range(repeats), key=lambda i: times[i])[repeats // 2]]
+    defect = pp.true_defect(case.f_np, r.t, r.X, r.U)
+    scale = case.meta.get("tf_per_cost", 1.0)
+    trace = [{"t_final": scale * h.cost, "defect": h.defect, "vc": h.vc, "elapsed_s": h.t_total} for h in r.history]
+    return {
+        "status": r.status.label,
+        "converged": r.converged,
+        "t_final": r.tf,
+        "t_final_first_solve": first.tf,
+        "t_final_warm_all": [w.tf for w in warm],
+        "iterations": r.iterations,
+        "iterations_first_solve": first.iterations,
+        "compile_jit_s": solver.compile_times["jit"],
+        "compile_cvxpy_s": solver.compile_times["cvxpy"],
+        "build_s": t_build,
+        "first_solve_s": first.timings["total"],
+        "warm_solve_s": statistics.median(times),
+        "warm_per_iteration_ms": 1e3 * r.timings["total"] / r.iterations,
+        "share_backend": r.timings["solver"] / r.timings["total"],
+        "defect_multiple_shooting": defect["multiple_shooting"],
+        "defect_single_shooting": defect["single_shooting"],
+        "path_violation": pp.path_violation(case.f_np, case.path, r.t, r.X, r.U),
+        "cold_process_s": ptr_cold(name),
+        "trace": trace,
+        "X": r.X.tolist(), "U": r.U.tolist(), "t": r.t.tolist(),
+        "settings": {k: (v.name if hasattr(v, "name") else v) for k, v in vars(case.settings).items()
+                     if k != "solver_options"},
+    }
+
+
+def _runner(python: str, name: str, *extra: str) -> dict:
+    proc = subprocess.run([python, str(RUNNER), name, *extra], capture_output=True, text=True, check=True,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_openscvx(python: str, name: str, repeats: int) -> dict:
+    from benchmarks import peer_problems as pp
+
+    case = pp.CASES[name]()
+    d = _runner(python, name, "--repeats", str(repeats))
+    t0 = time.perf_counter()
+    _runner(python, name, "--cold")
+    cold = time.perf_counter() - t0
+    X, U = np.array(d["X"]), np.array(d["U"])
+    n = len(X)
+    s = np.array(d["time_dilation"])
+    t = np.concatenate([[0.0], np.cumsum(s[:-1] / (n - 1))])  # ZOH dilation: interval k lasts s_k / (n - 1)
+    std = pp.true_defect(case.f_np, t, X, U)
+    own = pp.true_defect(case.f_np, t, X, U, slope=n / (n - 1))
+    guess = case.problem.guess(case.problem.constant_values())
+    nx = case.problem.nx
+    return {
+        "converged": d["converged"],
+        "iterations": d["iterations"],
+        "t_final": d["t_final"],
+        "t_final_from_dilation": float(t[-1]),
+        "float_dtype": d["float_dtype"],
+        "import_s": d["import_s"],
+        "initialize_s": d["initialize_s"],
+        "first_solve_s": d["first_solve_s"],
+        "warm_solve_s": statistics.median(d["warm_solve_s"]),
+        "warm_solve_all_s": d["warm_solve_s"],
+        "warm_per_iteration_ms": 1e3 * statistics.median(d["warm_solve_s"]) / max(d["iterations"], 1),
+        "defect_multiple_shooting": std["multiple_shooting"],
+        "defect_single_shooting": std["single_shooting"],
+        "defect_own_interpolation": own["multiple_shooting"],
+        "path_violation": pp.path_violation(case.f_np, case.path, t, X, U),
+        "path_violation_own_interpolation": pp.path_violation(case.f_np, case.path, t, X, U, slope=n / (n - 1)),
+        "cold_process_s": cold,
+        # the same guess as PTR's (states and inputs; OpenSCvx appends time, CTCS states and the dilation)
+        "guess_matches_ptr": bool(np.allclose(np.array(d["x_guess"])[:, :nx], guess.X, atol=1e-9)
+                                  and np.allclose(np.array(d["u_guess"])[:, :case.problem.nu], guess.U, atol=1e-9)),
+        "X": d["X"], "U": d["U"], "t": t.tolist(),
+    }
+
+
+def fmt_row(case: str, tool: str, r: dict) -> str:
+    return (f"{case:40s} {tool:9s} {r['t_final']:10.5f} {r['iterations']:5d} {1e3 * r['warm_solve_s']:9.1f} "
+            f"{r['warm_per_iteration_ms']:7.2f} {r['cold_process_s']:7.2f} {r['defect_multiple_shooting']:9.1e} "
+            f"{r['defect_single_shooting']:9.1e} {r['path_violation']:9.1e}")
+
+
+def main() -> None:
+    from benchmarks import peer_problems as pp
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--cases", default=",".join(pp.CASES))
+    parser.add_argument("--openscvx-python", default=DEFAULT_OPENSCVX_PYTHON)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/openscvx_peer.json")
+    args = parser.parse_args()
+    have_peer = Path(args.openscvx_python).exists()
+    if not have_peer:
+        print(f"{args.openscvx_python} not found: PTR only (python3 -m venv /work/venv-openscvx && "
+              "/work/venv-openscvx/bin/pip install openscvx==0.5.2)")
+    rows = []
+    for name in args.cases.split(","):
+        case = pp.CASES[name]()
+        row = {"case": name, "label": case.label, "t_opt": case.t_opt, "t_opt_note": case.t_opt_note,
+               "ptr": run_ptr(name, args.repeats)}
+        if have_peer:
+            row["openscvx"] = run_openscvx(args.openscvx_python, name, args.repeats)
+        rows.append(row)
+        print(f"done {name}", flush=True)
+
+    header = (f"{'case':40s} {'tool':9s} {'t_f':>10s} {'iters':>5s} {'warm ms':>9s} {'ms/it':>7s} {'cold s':>7s} "
+              f"{'defect':>9s} {'def(1sh)':>9s} {'path':>9s}")
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        label = row["label"] + (f" (t* {row['t_opt']:.4f})" if row["t_opt"] else "")
+        print(fmt_row(label, "PTR", row["ptr"]))
+        if "openscvx" in row:
+            print(fmt_row("", "OpenSCvx", row["openscvx"]))
+    if have_peer:
+        print("\nOpenSCvx defect under its own interpolation u_k + n/(n-1) tau (u_{k+1} - u_k):")
+        for row in rows:
+            o = row["openscvx"]
+            print(f"  {row['case']:20s} defect {o['defect_own_interpolation']:.1e}, path "
+                  f"{o['path_violation_own_interpolation']:.1e}  (float dtype {o['float_dtype']}, "
+                  f"same guess as PTR: {o['guess_matches_ptr']})")
+        print("\ntargets (PTR):")
+        for row in rows:
+            p, o = row["ptr"], row["openscvx"]
+            checks = {
+                "t_f <= OpenSCvx": p["t_final"] <= o["t_final"] * (1 + 1e-9),
+                "defect < 1e-6": p["defect_multiple_shooting"] < 1e-6,
+                "warm >= 2x faster": o["warm_solve_s"] >= 2 * p["warm_solve_s"],
+                "cold < 5 s": p["cold_process_s"] < 5.0,
+            }
+            if row["case"] in ("dubins_car", "brachistochrone"):
+                checks["within 0.5 % of t*"] = p["t_final"] <= 1.005 * row["t_opt"]
+            row["targets"] = checks
+            # the first PTR iterate at least as good as OpenSCvx's answer: t_f no larger, its
+            # (scaled, per-interval) defect within PTR's tolerance
+            elapsed, hit = 0.0, None
+            for k, h in enumerate(p["trace"], start=1):
+                elapsed += h["elapsed_s"]
+                if h["t_final"] <= o["t_final"] and h["defect"] <= 1e-6 and h["vc"] <= 1e-7:
+                    hit = {"iteration": k, "elapsed_s": elapsed, "t_final": h["t_final"]}
+                    break
+            row["ptr_matches_openscvx_at"] = hit
+            print(f"  {row['case']:20s} " + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in checks.items()))
+            if hit:
+                print(f"  {'':20s} PTR is at t_f {hit['t_final']:.5f} <= OpenSCvx's, with defect <= 1e-6, after "
+                      f"{hit['iteration']} iterations, {1e3 * hit['elapsed_s']:.1f} ms")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
+    tmp.replace(args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
