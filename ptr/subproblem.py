@@ -306,7 +306,10 @@ class Subproblem:
 
     def solve(self) -> SubproblemSolution:
         """Solve with the configured backend; never raises a solver error."""
-        opts: dict[str, Any] = dict(self.settings.solver_options)
+        # No warm start by default: CVXPY would reuse the backend's solver
+        # object across calls, and repeated solves of one compiled Solver then
+        # give different answers (seen on the UGV and a quadrotor problem).
+        opts: dict[str, Any] = {"warm_start": False, **self.settings.solver_options}
         try:
             with warnings.catch_warnings():
                 # CVXPY warns about inaccurate solutions; the status map below

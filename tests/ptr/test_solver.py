@@ -241,3 +241,16 @@ def test_repeated_numerical_failure_stops_with_its_status() -> None:
     result = solver.solve()
     assert result.status is ptr.Status.SUBPROBLEM_FAILED and result.iterations == 2
     assert "injected failure" in result.message
+
+
+def test_repeated_solves_of_one_solver_give_the_same_answer() -> None:
+    """No state carries over between solves (CVXPY's warm start of the
+    backend is off by default: with it, this unicycle's second solve differs
+    by 2e-9, and on harder problems it lands in another local optimum)."""
+    from problems.unicycle_obstacles import make
+
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False, max_iterations=200))
+    first, second = solver.solve(), solver.solve()
+    assert first.iterations == second.iterations
+    np.testing.assert_array_equal(first.X, second.X)
+    np.testing.assert_array_equal(first.U, second.U)
