@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._results import write_results
+
 ROOT = Path(__file__).resolve().parent.parent
 
 TIGHT = {"OSQP": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000},
@@ -138,9 +140,7 @@ def main() -> None:
               f"{1e3 * r['warm_solve_s']:9.1f} {r['per_subproblem_ms']:8.2f} {r['backend_per_subproblem_ms']:8.2f} "
               f"{r['inaccurate_subproblems']:5d}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"machine_cores": os.cpu_count(), "rows": rows}, indent=1))
-    tmp.replace(args.out)
+    write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "rows": rows}, indent=1))
     print(f"wrote {args.out}")
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._results import write_results
 from problems.monitoring.check import penetration_depth
 from problems.monitoring.generate import random_scenario
 from problems.monitoring.mission import UgvPlan, integrate_interval, plan_ugv
@@ -82,7 +83,7 @@ def main() -> None:
     for seed in range(args.seed, args.seed + args.count):
         rows += compare(f"random-{seed}", random_scenario(seed)[0])
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=1))
+    write_results(args.out, json.dumps(rows, indent=1))
     print(f"wrote {args.out}")
 
 

@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._results import write_results
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -656,9 +658,7 @@ def main() -> None:
                   f"{r['max_violation']:8.1e} {r['rk4_defect']:8.1e} {r['true_defect']:8.1e} {r['iterations']:5d} "
                   f"{1e3 * r['solve_s']:9.1f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1, default=str))
-    tmp.replace(args.out)
+    write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1, default=str))
     print(f"wrote {args.out}")
 
 

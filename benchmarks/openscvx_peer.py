@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._results import write_results
+
 ROOT = Path(__file__).resolve().parent.parent
 RUNNER = Path(__file__).resolve().parent / "openscvx_runner.py"
 DEFAULT_OPENSCVX_PYTHON = "/work/venv-openscvx/bin/python"
@@ -222,9 +224,7 @@ def main() -> None:
                 print(f"  {'':20s} PTR is at t_f {hit['t_final']:.5f} <= OpenSCvx's, with defect <= 1e-6, after "
                       f"{hit['iteration']} iterations, {1e3 * hit['elapsed_s']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
-    tmp.replace(args.out)
+    write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
     print(f"wrote {args.out}")
 
 

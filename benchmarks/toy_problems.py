@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks._results import write_results
+
 CASES = [
     # label, registered name, factory kwargs (as Python source for the cold run)
     ("min_energy_double_integrator", "min_energy_double_integrator", "{}"),
@@ -111,9 +113,7 @@ def main() -> None:
               f"{r['share_overhead']:5.0%} {r['compile_jit_s']:6.2f} {r['compile_cvxpy_s']:7.2f} "
               f"{r['cold_process_s']:6.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
-    tmp.replace(args.out)
+    write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
     print(f"wrote {args.out}")
 
 

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._results import write_results
 from problems.monitoring.launch import LaunchPlanner, hermite
 from problems.monitoring.reachable import recovery_law
 from problems.monitoring.recovery import RecoveryPlanner
@@ -218,10 +219,8 @@ def main() -> None:
               f"the backup would arrive {_seconds(lsw['backup_later_median_s'])} later (median), "
               f"{_seconds(lsw['backup_later_max_s'])} (max)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"recovery": rec, "launch": lau, "launch_sweep": sweeps["line"],
+    write_results(args.out, json.dumps({"recovery": rec, "launch": lau, "launch_sweep": sweeps["line"],
                                "launch_sweeps_curved": {k: v for k, v in sweeps.items() if k != "line"}}, indent=1))
-    tmp.replace(args.out)
     print(f"wrote {args.out}")
 
 
