@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from problems.monitoring.plan_file import write_atomically
+from problems.monitoring.outputs import write_atomically
 
 
 def write_results(path: Path, text: str) -> None:

@@ -88,7 +88,8 @@ def _plan(args: argparse.Namespace) -> int:
         return 2
 
     from problems.monitoring.mission import plan_mission
-    from problems.monitoring.plan_file import write_atomically, write_plan
+    from problems.monitoring.outputs import StagedOutputs, write_atomically
+    from problems.monitoring.plan_file import write_plan
     from problems.monitoring.report import render_report
 
     print(f"Planning {scenario.name} ({scenario.source}): {len(scenario.clusters)} clusters, "
@@ -101,14 +102,18 @@ def _plan(args: argparse.Namespace) -> int:
     )
     ugv = mission.ugv.result
     print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {ugv.iterations} iterations", flush=True)
-    out.mkdir(parents=True, exist_ok=True)
-    plan = write_plan(out / "plan.json", mission)
-    figures = _figures(scenario, plan, out)
-    check_text, check_ok = _check(scenario, plan)
-    if check_text is not None:
-        print(check_text, flush=True)
-    report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
-    write_atomically(out / "report.md", report)
+    # Every output is staged beside the folder's files and moved into place
+    # only once all are written (plan.json last): a run that fails or is
+    # killed leaves the previous run's files untouched and consistent.
+    with StagedOutputs(out) as stage:
+        plan = write_plan(stage.path("plan.json"), mission)
+        figures = _figures(scenario, plan, stage.dir)
+        check_text, check_ok = _check(scenario, plan)
+        if check_text is not None:
+            print(check_text, flush=True)
+        report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
+        write_atomically(stage.path("report.md"), report)
+        stage.commit(order=("report.md", "plan.json"))
     print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f" and {len(figures)} figures" if figures else ""))
     ok = plan["status"] == "converged" and check_ok is not False
     return 0 if ok else 1

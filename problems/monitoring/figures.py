@@ -28,8 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from problems.monitoring.outputs import write_figure
 from problems.monitoring.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -226,21 +225,11 @@ def _plt() -> Any:
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    """Render ``fig`` into a temporary PNG beside ``path``, then ``os.replace`` it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.png", dir=path.parent)
-    os.close(fd)
+    """Write ``fig`` to ``path`` as PNG, atomically, and close it."""
     try:
-        fig.savefig(tmp, dpi=DPI, format="png")
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a figure is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        return write_figure(fig, path, DPI)
     finally:
         _plt().close(fig)
-    return path
 
 
 def _cluster_colors(scenario: Scenario) -> dict[int, Any]:

@@ -1,24 +1,22 @@
-"""The plan file ``ptr-mission-plan/1`` (shared/spec/plan-format.md) and
-writing outputs atomically.
+"""The plan file ``ptr-mission-plan/1`` (shared/spec/plan-format.md).
 
 ``plan_dict`` turns a :class:`~problems.monitoring.mission.Mission` into the
 format's dictionary (required keys exactly as specified, plus a few extra
 keys the format allows: per-sortie monitoring times and messages, the
-timings). ``write_atomically`` writes a file beside its destination and
-renames it into place, so an interrupted run never leaves a truncated file.
+timings). It is written with :func:`~problems.monitoring.outputs.write_atomically`,
+so an interrupted run never leaves a truncated file.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from problems.monitoring.mission import Mission, Sortie
+from problems.monitoring.outputs import write_atomically
 from problems.monitoring.recovery import UavTrajectory
 
 FORMAT = "ptr-mission-plan/1"
@@ -110,25 +108,6 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
         },
         "timings": {k: float(v) for k, v in mission.timings.items()},
     }
-
-
-def write_atomically(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder
-    and an atomic rename: readers see the old file or the whole new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode() if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "wb") as f:
-            f.write(raw)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_plan(path: Path, mission: Mission) -> dict[str, Any]:

@@ -83,9 +83,7 @@ from __future__ import annotations
 import enum
 import itertools
 import math
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,6 +95,7 @@ from scipy.optimize import brentq
 
 from problems.monitoring.check import UgvTrajectory
 from problems.monitoring.inputs import InputError, read_inputs
+from problems.monitoring.outputs import write_figure
 from problems.monitoring.scenario import Scenario
 
 FORMAT = "ptr-mission-plan/1"
@@ -948,20 +947,10 @@ def energy_figure(report: SimulationReport, path: str | Path, run: int | None = 
     fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, top + 0.35 / fig.get_figheight()), ncol=3,
                fontsize=8, frameon=False)
     fig.tight_layout(rect=(0.0, 0.0, 1.0, top))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=DPI, format="png")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        return write_figure(fig, path, DPI)
     finally:
         plt.close(fig)
-    return path
 
 
 # --------------------------------------------------------------------------------------------------- entry point

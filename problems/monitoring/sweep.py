@@ -166,7 +166,7 @@ def format_table(result: SweepResult) -> str:
 
 def write_json(path: Path, result: SweepResult) -> None:
     """Write the sweep's summary and rows to ``path`` atomically."""
-    from problems.monitoring.plan_file import write_atomically
+    from problems.monitoring.outputs import write_atomically
 
     payload = {
         "success_rate": result.success_rate,

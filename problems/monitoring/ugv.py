@@ -193,6 +193,17 @@ BETWEEN_NODES = 7
 RENDEZVOUS_MARGIN = 2e-2
 
 
+def rendezvous_constraint_points(between_nodes: int) -> int:
+    """Points inside every window interval where the rendezvous sets (20) are
+    imposed: twice as dense as the keep-outs (``2 M + 1``, so that the
+    keep-outs' points are among them). Window intervals are not capped in
+    length, and a UGV leaving a set of radius ``r`` across the last interval
+    of its window at speed ``v`` bulges past the level between two points by
+    about ``(v dt)^2 / (4 r^2)`` (seen: 2.2e-2 with 7 points, generated seed 105);
+    halving ``dt`` quarters it, under :data:`RENDEZVOUS_MARGIN`."""
+    return 2 * between_nodes + 1 if between_nodes else 0
+
+
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
     """Inflation [m] of every obstacle so that the path between two constraint
     points cannot cut into the true ellipse: a chord of length ``d`` between
@@ -338,7 +349,7 @@ def ugv_problem(
                 fn=in_rendezvous_sets(c),
                 nodes=list(range(k1, k2 + 1)),
                 at_nodes=False,  # convex constraints at the window nodes
-                between_nodes=between_nodes,
+                between_nodes=rendezvous_constraint_points(between_nodes),
             )
             for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True)
             ),

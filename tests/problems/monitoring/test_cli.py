@@ -17,9 +17,28 @@ REQUIRED = {"format", "scenario", "status", "T_f", "reachable_set", "ugv", "wind
 
 
 @pytest.fixture(scope="module")
-def planned(tmp_path_factory):
+def planned_mission(tmp_path_factory):
+    """Plan the reference mission once through ``main``; keep the mission too
+    (to re-run the writing stage without planning again)."""
+    import problems.monitoring.mission as mission_module
+
     out = tmp_path_factory.mktemp("mission")
-    code = main(["plan", "--out", str(out), "--quiet"])
+    kept = []
+    real = mission_module.plan_mission
+
+    def keep(*args, **kwargs):
+        kept.append(real(*args, **kwargs))
+        return kept[-1]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mission_module, "plan_mission", keep)
+        code = main(["plan", "--out", str(out), "--quiet"])
+    return code, out, kept[0]
+
+
+@pytest.fixture(scope="module")
+def planned(planned_mission):
+    code, out, _ = planned_mission
     return code, out
 
 
@@ -29,6 +48,44 @@ def test_plan_exits_0_and_writes_plan_figures_and_report(planned) -> None:
     names = {p.name for p in out.iterdir()}
     assert {"plan.json", "report.md", "fig3_mission_map.png", "fig4_zoom.png", "fig5_speeds.png"} <= names
     assert not [n for n in names if n.endswith(".tmp")], "a temporary file was left behind"
+    assert not [n for n in names if n.startswith(".")], "a staging folder or hidden file was left behind"
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_a_run_failing_while_writing_leaves_the_previous_outputs_untouched(planned_mission, monkeypatch,
+                                                                          tmp_path) -> None:
+    import shutil
+
+    import problems.monitoring.mission as mission_module
+    import problems.monitoring.report as report_module
+
+    _, first, mission = planned_mission
+    out = tmp_path / "out"
+    shutil.copytree(first, out)
+    before = _snapshot(out)
+    monkeypatch.setattr(mission_module, "plan_mission", lambda *a, **k: mission)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full (simulated)")
+
+    # The plan and the figures are written, then the report fails: nothing of
+    # the second run may show, nothing of the first may change.
+    monkeypatch.setattr(report_module, "render_report", broken)
+    with pytest.raises(RuntimeError, match="simulated"):
+        main(["plan", "--out", str(out), "--quiet"])
+    assert _snapshot(out) == before
+
+    # A clean second run over the same folder replaces the first cleanly.
+    monkeypatch.undo()
+    monkeypatch.setattr(mission_module, "plan_mission", lambda *a, **k: mission)
+    (out / "plan.json").write_text("{}")  # so that the replacement is visible
+    assert main(["plan", "--out", str(out), "--quiet"]) == 0
+    after = _snapshot(out)
+    assert set(after) == set(before)
+    assert json.loads(after["plan.json"])["format"] == "ptr-mission-plan/1"
 
 
 def test_plan_file_follows_the_format(planned) -> None:
