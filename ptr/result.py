@@ -26,9 +26,12 @@ class IterationRecord:
         step: infinity norm of the scaled step.
         w_tr: the trust-region weight this iteration's subproblem used.
         subproblem: the subproblem's status.
-        t_discretize, t_solve, t_solver, t_other: seconds spent linearizing,
-            in the whole CVXPY solve call, inside the backend alone (part of
-            ``t_solve``), and everything else in the iteration.
+        t_discretize, t_update, t_solve, t_solver, t_other: seconds spent
+            linearizing, setting the subproblem's parameters, in the whole
+            CVXPY solve call, inside the backend alone (part of ``t_solve``;
+            the rest of it is CVXPY applying the parameters to the compiled
+            problem data and unpacking the solution), and everything else in
+            the iteration.
     """
 
     iteration: int
@@ -45,10 +48,11 @@ class IterationRecord:
     t_solve: float
     t_solver: float
     t_other: float
+    t_update: float = 0.0
 
     @property
     def t_total(self) -> float:
-        return self.t_discretize + self.t_solve + self.t_other
+        return self.t_discretize + self.t_update + self.t_solve + self.t_other
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,9 @@ class Result:
         cost: the cost at the solution (see :class:`IterationRecord`).
         iterations: PTR iterations run.
         history: one record per iteration.
-        timings: seconds: ``discretize``, ``solve`` (CVXPY call), ``solver``
-            (backend alone), ``overhead`` (the rest of the loop) and ``total``.
+        timings: seconds: ``discretize``, ``update`` (subproblem parameters),
+            ``solve`` (CVXPY call), ``solver`` (backend alone, part of
+            ``solve``), ``overhead`` (the rest of the loop) and ``total``.
         defect: max scaled dynamics defect of the returned solution.
         violation: max scaled non-convex constraint violation of it.
     """

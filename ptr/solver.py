@@ -158,8 +158,10 @@ class Solver:
                 if settings.tr_inputs_by_interval and problem.time_mode is TimeMode.FREE_PER_INTERVAL
                 else None
             )
+            t_update0 = time.perf_counter()
             sub.update(model, *ref_h, values, w_tr, u_weight)
             t_solve0 = time.perf_counter()
+            t_update = t_solve0 - t_update0
             sol = sub.solve()
             t_solve = time.perf_counter() - t_solve0
             if not sol.status.usable:
@@ -170,8 +172,8 @@ class Solver:
                     IterationRecord(
                         iteration=it, cost=nan, defect=nan, vc=nan, vb=nan, violation=nan, tr=nan, step=nan,
                         w_tr=w_tr, subproblem=sol.status, t_discretize=0.0,
-                        t_solve=t_solve, t_solver=sol.solver_time,
-                        t_other=time.perf_counter() - t_it - t_solve,
+                        t_solve=t_solve, t_solver=sol.solver_time, t_update=t_update,
+                        t_other=time.perf_counter() - t_it - t_solve - t_update,
                     )
                 )
                 log.row(history[-1])
@@ -195,11 +197,12 @@ class Solver:
             # x_next - x_{k+1} beyond what the virtual control accounted for (the
             # subproblem enforces x_{k+1} = linear model + nu), over the step.
             model_error = float(np.max(np.abs(new_model.defect + sol.nu))) / step if step > 0 else 0.0
-            t_other = max(time.perf_counter() - t_it - t_solve - t_disc, 0.0)
+            t_other = max(time.perf_counter() - t_it - t_update - t_solve - t_disc, 0.0)
             record = IterationRecord(
                 iteration=it, cost=sol.cost, defect=defect, vc=sol.vc_l1, vb=sol.vb_l1, violation=violation,
                 tr=sol.tr_term, step=step, w_tr=w_tr, subproblem=sol.status,
-                t_discretize=t_disc, t_solve=t_solve, t_solver=sol.solver_time, t_other=t_other,
+                t_discretize=t_disc, t_update=t_update, t_solve=t_solve, t_solver=sol.solver_time,
+                t_other=t_other,
             )
             history.append(record)
             log.row(record)
@@ -228,11 +231,12 @@ class Solver:
         t_total = time.perf_counter() - t_start
         timings = {
             "discretize": t_disc_first + sum(r.t_discretize for r in history),
+            "update": sum(r.t_update for r in history),
             "solve": sum(r.t_solve for r in history),
             "solver": float(np.nansum([r.t_solver for r in history])),
             "total": t_total,
         }
-        timings["overhead"] = t_total - timings["discretize"] - timings["solve"]
+        timings["overhead"] = t_total - timings["discretize"] - timings["update"] - timings["solve"]
         result = Result(
             status=status,
             message=message,

@@ -104,7 +104,10 @@ def test_iteration_log_and_history() -> None:
     assert text[-1].startswith("converged")
     assert len(result.history) == result.iterations
     assert result.trace("defect").shape == (result.iterations,)
-    assert result.timings["total"] >= result.timings["discretize"] + result.timings["solve"] - 1e-9
+    tm = result.timings
+    assert tm["total"] >= tm["discretize"] + tm["update"] + tm["solve"] - 1e-9
+    assert tm["update"] > 0 and tm["overhead"] >= 0
+    assert tm["update"] == pytest.approx(sum(r.t_update for r in result.history))
     assert result.timings["solve"] >= result.timings["solver"] > 0
     quiet = io.StringIO()
     ptr.Solver(problem, ptr.Settings(w_tr=0.01, verbose=False)).solve(stream=quiet)
