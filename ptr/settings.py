@@ -79,6 +79,12 @@ class Settings:
             subproblem, retry it from the same reference this many times in a
             row, each with the trust-region weight stiffened by ``tr_factor**2``,
             before stopping with ``SUBPROBLEM_FAILED``.
+        sparse_jacobians: give subproblem parameters only to the columns of
+            each linearization that can be non-zero, found by sampling when
+            the Solver is built (:mod:`ptr.structure`): far fewer parameter
+            entries, so CVXPY compiles faster in less memory. A left-out
+            column that turns non-zero stops the solve with a message; turn
+            this off then.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
@@ -105,6 +111,7 @@ class Settings:
     tr_model_error: float = 0.1
     tr_inputs_by_interval: bool = False
     subproblem_retries: int = 2
+    sparse_jacobians: bool = True
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -138,7 +145,7 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float in (0, 1), got {value!r}")
         if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
             raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
-        for name in ("adapt_w_tr", "tr_inputs_by_interval"):
+        for name in ("adapt_w_tr", "tr_inputs_by_interval", "sparse_jacobians"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):

@@ -27,7 +27,7 @@ from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import Settings
 from ptr.status import Status, SubproblemStatus, loop_status
-from ptr.subproblem import Subproblem
+from ptr.subproblem import StructureError, Subproblem
 
 
 def check_guess(problem: Problem, guess: Guess) -> Guess:
@@ -79,10 +79,29 @@ class Solver:
         jitted = make_model(problem, self.scaling, self.settings.rk4_substeps)
         self._model = jitted.lower(*self._model_args(guess, constants)).compile()
         t1 = time.perf_counter()
-        self.subproblem = Subproblem(problem, self.scaling, self.settings)
+        samples = self._structure_samples(guess, constants) if self.settings.sparse_jacobians else ()
+        self.subproblem = Subproblem(problem, self.scaling, self.settings, samples)
         self.subproblem.compile()
         t2 = time.perf_counter()
         self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1}
+
+    def _structure_samples(self, guess: Guess, constants: Mapping[str, Any], count: int = 3) -> tuple[Model, ...]:
+        """The model at the guess and at ``count`` random points of the scaled
+        box (every variable at ``center +- scale``, float constants perturbed),
+        to find the columns each linearization uses (:mod:`ptr.structure`)."""
+        rng = np.random.default_rng(20261212)
+        p = self.problem
+        samples = [self._evaluate(guess, constants)]
+        for _ in range(count):
+            shapes = ((p.N + 1, p.nx), (p.N + 1, p.nu), (p.N,), (p.n_params,))
+            point = Guess(*self._from_scaled(*(rng.uniform(-1.0, 1.0, shape) for shape in shapes)))
+            perturbed = {
+                k: (v + rng.normal(0.0, 1.0, np.shape(v)) * np.maximum(1.0, np.abs(v))
+                    if np.issubdtype(np.asarray(v).dtype, np.floating) else v)
+                for k, v in constants.items()
+            }
+            samples.append(self._evaluate(point, perturbed))
+        return tuple(samples)
 
     # -- scaling helpers ---------------------------------------------------
     def _to_scaled(self, X: np.ndarray, U: np.ndarray, s: np.ndarray, p: np.ndarray) -> tuple:
@@ -159,7 +178,11 @@ class Solver:
                 else None
             )
             t_update0 = time.perf_counter()
-            sub.update(model, *ref_h, values, w_tr, u_weight)
+            try:
+                sub.update(model, *ref_h, values, w_tr, u_weight)
+            except StructureError as err:
+                status, message = Status.SUBPROBLEM_FAILED, f"iteration {it}: {err}"
+                break
             t_solve0 = time.perf_counter()
             t_update = t_solve0 - t_update0
             sol = sub.solve()

@@ -32,6 +32,12 @@ from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
 from ptr.settings import Settings
 from ptr.status import SubproblemStatus, map_cvxpy_status
+from ptr.structure import Columns, dense_columns, interval_labels, node_labels, used_columns
+
+
+class StructureError(ValueError):
+    """A linearization became non-zero in a column the subproblem left out
+    (see :mod:`ptr.structure`)."""
 
 
 @dataclass(frozen=True)
@@ -70,16 +76,30 @@ def _scaled_bounds(
     return out
 
 
+def _active(coeff: np.ndarray, cols: Columns) -> np.ndarray:
+    coeff = np.asarray(coeff)
+    bad = cols.dropped_nonzero(coeff)
+    if bad is not None:
+        raise StructureError(
+            f"{cols.name}: its linearization depends on {bad} here, but did not at any point sampled when the "
+            "solver was built; build the Solver with Settings(sparse_jacobians=False)"
+        )
+    return coeff if cols.dense else coeff[:, cols.active]
+
+
 class Subproblem:
     """The parametrized convex subproblem of one :class:`ptr.problem.Problem`."""
 
-    def __init__(self, problem: Problem, scaling: AffineScaling, settings: Settings) -> None:
+    def __init__(
+        self, problem: Problem, scaling: AffineScaling, settings: Settings, samples: tuple[Model, ...] = ()
+    ) -> None:
+        """``samples``: models evaluated at a few points; when given, each block
+        of linearization rows gets parameters only for the columns non-zero in
+        one of them (:mod:`ptr.structure`); otherwise every column does."""
         self.problem = problem
         self.scaling = scaling
         self.settings = settings
         nx, nu, N, n_p = problem.nx, problem.nu, problem.N, problem.n_params
-        nz = nx + 2 * nu + 1 + n_p
-        nzn = nx + nu + n_p
         sc = scaling
 
         # Scaled decision variables.
@@ -122,7 +142,7 @@ class Subproblem:
             X=X, U=U, s=s, p=p, tf=cp.sum(s), c=self.constants, extra=self.extra, ref=self.ref
         )
 
-        # Packed scaled interval variables Z[N, nz] and node variables Zn[N+1, nzn].
+        # Packed scaled interval variables Z[N, nx+2nu+1+np] and node variables Zn[N+1, nx+nu+np].
         p_rows_n = (np.ones((N, 1)) @ cp.reshape(self.ph, (1, n_p), order="C")) if n_p else None
         p_rows_n1 = (np.ones((N + 1, 1)) @ cp.reshape(self.ph, (1, n_p), order="C")) if n_p else None
         Z_parts = [self.Xh[:-1], self.Uh[:-1], self.Uh[1:], cp.reshape(self.sh, (N, 1), order="C")]
@@ -132,42 +152,55 @@ class Subproblem:
             Zn_parts.append(p_rows_n1)
         Z = cp.hstack(Z_parts)
         Zn = cp.hstack(Zn_parts)
+        z_labels, zn_labels = interval_labels(problem), node_labels(problem)
+
+        def columns(name: str, coeffs: list[np.ndarray], labels: tuple[str, ...]) -> Columns:
+            if not samples:
+                return dense_columns(name, labels)
+            active = used_columns(coeffs, len(labels))
+            # A block that depends on nothing keeps one (zero) column.
+            return Columns(name, active if active.size else np.arange(1), len(labels), labels)
 
         constraints: list = []
         # Dynamics (eq. 23) with virtual control.
-        self.dyn_coeff = cp.Parameter((N * nx, nz), name="dyn_coeff")
+        self.dyn_cols = columns("dynamics", [m.dyn_coeff for m in samples], z_labels)
+        self.dyn_coeff = cp.Parameter((N * nx, self.dyn_cols.active.size), name="dyn_coeff")
         self.dyn_offset = cp.Parameter(N * nx, name="dyn_offset")
         rows = np.repeat(np.arange(N), nx)
         constraints.append(
-            cp.sum(cp.multiply(self.dyn_coeff, Z[rows]), axis=1) + self.dyn_offset + self.nu_vc
+            cp.sum(cp.multiply(self.dyn_coeff, Z[rows][:, self.dyn_cols.active]), axis=1) + self.dyn_offset
+            + self.nu_vc
             == cp.reshape(self.Xh[1:], (N * nx,), order="C")
         )
 
         # Non-convex constraints, linearized, with virtual buffers: at the nodes
         # (against Zn) and between the nodes (against the interval variables Z).
         # Each group is (parameter G, parameter g0, which Model field, index).
-        self.con_groups: list[tuple[cp.Parameter, cp.Parameter, str, int]] = []
+        self.con_groups: list[tuple[cp.Parameter, cp.Parameter, str, int, Columns]] = []
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
         for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self._output_sizes(), strict=True)):
             parts = []
             if con.on_nodes:
-                parts.append(("constraints", problem.node_indices(con), m, Zn, nzn, "nodes"))
+                parts.append(("constraints", problem.node_indices(con), m, Zn, zn_labels, "nodes"))
             if con.on_intervals > 0 and problem.interval_indices(con).size:
                 parts.append(
-                    ("interval_constraints", problem.interval_indices(con), m * con.on_intervals, Z, nz, "between")
+                    ("interval_constraints", problem.interval_indices(con), m * con.on_intervals, Z, z_labels,
+                     "between")
                 )
-            for field_name, rows_of, per_row, V, width, tag in parts:
+            for field_name, rows_of, per_row, V, labels, tag in parts:
                 R = rows_of.size * per_row
-                G = cp.Parameter((R, width), name=f"G_{con.name}_{tag}")
+                cols = columns(f"constraint {con.name!r} ({tag})",
+                               [getattr(m, field_name)[i].coeff for m in samples], labels)
+                G = cp.Parameter((R, cols.active.size), name=f"G_{con.name}_{tag}")
                 g0 = cp.Parameter(R, name=f"g0_{con.name}_{tag}")
-                lin = cp.sum(cp.multiply(G, V[np.repeat(rows_of, per_row)]), axis=1) + g0
+                lin = cp.sum(cp.multiply(G, V[np.repeat(rows_of, per_row)][:, cols.active]), axis=1) + g0
                 if con.kind is ConstraintKind.INEQUALITY:
                     zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}_{tag}")
                     constraints.append(lin <= zeta)
                 else:
                     zeta = cp.Variable(R, name=f"buffer_{con.name}_{tag}")
                     constraints.append(lin == zeta)
-                self.con_groups.append((G, g0, field_name, i))
+                self.con_groups.append((G, g0, field_name, i, cols))
                 self.buffers.append((zeta, con.kind))
 
         # Bounds, boundary values, time mesh.
@@ -197,12 +230,15 @@ class Subproblem:
         convex_cost = problem.convex_cost(self.variables) if problem.convex_cost is not None else cp.Constant(0.0)
         self.cost_coeff: list[cp.Parameter] = []
         self.cost_offset: list[cp.Parameter] = []
+        self.cost_cols: list[Columns] = []
         lin_cost = cp.Constant(0.0)
-        for cost in problem.nonconvex_costs:
+        for j, cost in enumerate(problem.nonconvex_costs):
             nodes = problem.node_indices(cost)
-            Gc = cp.Parameter((nodes.size, nzn), name=f"Gc_{cost.name}")
+            cols = columns(f"cost {cost.name!r}", [m.costs[j].coeff for m in samples], zn_labels)
+            Gc = cp.Parameter((nodes.size, cols.active.size), name=f"Gc_{cost.name}")
             c0 = cp.Parameter(nodes.size, name=f"c0_{cost.name}")
-            lin_cost = lin_cost + cp.sum(cp.multiply(Gc, Zn[nodes])) + cp.sum(c0)
+            lin_cost = lin_cost + cp.sum(cp.multiply(Gc, Zn[nodes][:, cols.active])) + cp.sum(c0)
+            self.cost_cols.append(cols)
             self.cost_coeff.append(Gc)
             self.cost_offset.append(c0)
         self.convex_cost_expr = convex_cost
@@ -262,15 +298,17 @@ class Subproblem:
         u_weight: np.ndarray | None = None,
     ) -> None:
         """Load one iteration's parameter values (no recompilation);
-        ``u_weight[N+1]`` multiplies the trust-region weight of each node's input."""
-        self.dyn_coeff.value = np.asarray(model.dyn_coeff)
+        ``u_weight[N+1]`` multiplies the trust-region weight of each node's input.
+
+        Raises :class:`StructureError` when a left-out column is non-zero."""
+        self.dyn_coeff.value = _active(model.dyn_coeff, self.dyn_cols)
         self.dyn_offset.value = np.asarray(model.dyn_offset)
-        for G, g0, field_name, i in self.con_groups:
+        for G, g0, field_name, i, cols in self.con_groups:
             lin = getattr(model, field_name)[i]
-            G.value = np.asarray(lin.coeff)
+            G.value = _active(lin.coeff, cols)
             g0.value = np.asarray(lin.offset)
-        for Gc, c0, lin in zip(self.cost_coeff, self.cost_offset, model.costs, strict=True):
-            Gc.value = np.asarray(lin.coeff)
+        for Gc, c0, lin, cols in zip(self.cost_coeff, self.cost_offset, model.costs, self.cost_cols, strict=True):
+            Gc.value = _active(lin.coeff, cols)
             c0.value = np.asarray(lin.offset)
         self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref, u_weight)
         sc = self.scaling
