@@ -75,6 +75,21 @@ class Settings:
             short intervals barely moves the trajectory and should not be held
             back like one acting over long intervals. For meshes whose interval
             lengths differ by orders of magnitude.
+        tr_stall_iterations: stiffen the trust region (``w_tr * tr_factor``)
+            when the cost has moved by less than ``tol_cost`` per iteration
+            over this many iterations (relative, max minus min) and the
+            iterate still is not converged: the cost has settled, but steps
+            of the size the trust region allows keep the linearization error
+            (the defect, a between-node violation) above its tolerance, or
+            drift along a flat direction. Shorter steps then let the
+            iterates settle. 0 turns it off.
+        stuck_iterations: stop with ``Status.STALLED`` when, for this many
+            iterations in a row, the trust-region weight sat at ``w_tr_max``
+            or the step was below ``tol_step``, and the infeasibility (the
+            largest of the defect, the virtual control and buffers, the
+            violation) fell by less than a tenth over them: the iterates are
+            stuck at an infeasible point, and going on only burns
+            iterations. 0 turns it off.
         subproblem_retries: when the backend fails numerically on a
             subproblem, retry it from the same reference this many times in a
             row, each with the trust-region weight stiffened by ``tr_factor**2``,
@@ -110,6 +125,8 @@ class Settings:
     tr_crawl_ratio: float = 0.8
     tr_model_error: float = 0.1
     tr_inputs_by_interval: bool = False
+    tr_stall_iterations: int = 0
+    stuck_iterations: int = 30
     subproblem_retries: int = 2
     sparse_jacobians: bool = True
     rk4_substeps: int = 10
@@ -122,9 +139,10 @@ class Settings:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"Settings.{name} must be an int >= 1, got {value!r}")
-        r = self.subproblem_retries
-        if not isinstance(r, int) or isinstance(r, bool) or r < 0:
-            raise ValueError(f"Settings.subproblem_retries must be an int >= 0, got {r!r}")
+        for name in ("subproblem_retries", "tr_stall_iterations", "stuck_iterations"):
+            r = getattr(self, name)
+            if not isinstance(r, int) or isinstance(r, bool) or r < 0:
+                raise ValueError(f"Settings.{name} must be an int >= 0, got {r!r}")
         for name in ("w_tr", "w_vc", "w_vb", "w_tr_min", "w_tr_max"):
             value = getattr(self, name)
             if not _is_real(value) or not value > 0:
@@ -157,6 +175,12 @@ class Settings:
             raise ValueError(f"Settings.solver {self.solver.name} is not installed for CVXPY on this machine")
         if not isinstance(self.verbose, bool):
             raise ValueError(f"Settings.verbose must be a bool, got {self.verbose!r}")
+
+
+#: The settings a compiled :class:`ptr.solver.Solver` is built with (the
+#: convex problem, its penalties and the discretization); the others only steer
+#: the loop and may change per solve (``Solver.solve(settings=...)``).
+COMPILED_FIELDS = ("w_vc", "w_vb", "rk4_substeps", "solver", "solver_options", "sparse_jacobians")
 
 
 def _is_real(value: object) -> bool:

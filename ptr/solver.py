@@ -25,7 +25,7 @@ from ptr.log import IterationLog
 from ptr.problem import Array, ConstraintKind, Guess, Problem, TimeMode
 from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
-from ptr.settings import Settings
+from ptr.settings import COMPILED_FIELDS, Settings
 from ptr.status import Status, SubproblemStatus, loop_status
 from ptr.subproblem import StructureError, Subproblem
 
@@ -143,14 +143,26 @@ class Solver:
         *,
         verbose: bool | None = None,
         stream: TextIO | None = None,
+        settings: Settings | None = None,
     ) -> Result:
         """Run PTR from ``guess`` (default: the problem's) with ``constants``.
 
+        ``settings`` replaces the solver's settings for this solve; only the
+        loop's may differ (``COMPILED_FIELDS`` of :mod:`ptr.settings` must be
+        those the solver was built with), e.g. another starting ``w_tr``.
+
         Never raises for a solver failure: the Result's status says what
-        happened. Bad input (shapes, unknown constants) raises ``ValueError``
-        or ``KeyError`` naming it.
+        happened. Bad input (shapes, unknown constants, settings that would
+        need another compilation) raises ``ValueError`` or ``KeyError`` naming it.
         """
-        problem, settings, sub = self.problem, self.settings, self.subproblem
+        problem, sub = self.problem, self.subproblem
+        settings = self.settings if settings is None else settings
+        for name in COMPILED_FIELDS:
+            if getattr(settings, name) != getattr(self.settings, name):
+                raise ValueError(
+                    f"Solver.solve(settings=...): {name} = {getattr(settings, name)!r} differs from the "
+                    f"{getattr(self.settings, name)!r} the solver was compiled with; build a new Solver for it"
+                )
         t_start = time.perf_counter()
         values = problem.constant_values(constants)
         ref = check_guess(problem, guess if guess is not None else problem.guess(values))
@@ -169,6 +181,9 @@ class Solver:
         w_tr = settings.w_tr
         last_step: np.ndarray | None = None
         retries = 0
+        recent_costs: list[float] = []  # since the last stall stiffening
+        at_max = 0  # iterations in a row with w_tr at w_tr_max
+        infeasibility_then = float("inf")  # ... and the infeasibility when that began
 
         for it in range(1, settings.max_iterations + 1):
             t_it = time.perf_counter()
@@ -250,6 +265,33 @@ class Solver:
                 )
                 message = f"{Status.CONVERGED.message} ({reason})"
                 break
+            infeasibility = max(defect, sol.vc_l1, sol.vb_l1, violation)
+            # Stuck: nothing left to shrink (the weight at its maximum) or the
+            # iterates standing still, and still infeasible.
+            if settings.stuck_iterations and (w_tr >= settings.w_tr_max or step <= settings.tol_step):
+                at_max += 1
+                if at_max == 1:
+                    infeasibility_then = infeasibility
+                if at_max >= settings.stuck_iterations and infeasibility > 0.9 * infeasibility_then:
+                    status = Status.STALLED
+                    message = (
+                        f"iteration {it}: {Status.STALLED.message} ({at_max} iterations with w_tr = {w_tr:g} "
+                        f"and the step at most {max(step, settings.tol_step):.2e}: "
+                        f"defect {defect:.2e}, virtual control {sol.vc_l1:.2e}, buffers {sol.vb_l1:.2e}, "
+                        f"violation {violation:.2e})"
+                    )
+                    break
+                if at_max >= settings.stuck_iterations:
+                    at_max = 0  # still improving: watch the next stretch
+            else:
+                at_max = 0
+            n_stall = settings.tr_stall_iterations
+            if n_stall:
+                recent_costs = [*recent_costs[-(n_stall - 1):], cost] if n_stall > 1 else [cost]
+                spread = max(recent_costs) - min(recent_costs)
+                if len(recent_costs) == n_stall and spread <= n_stall * settings.tol_cost * max(1.0, abs(cost)):
+                    w_tr = min(w_tr * settings.tr_factor, settings.w_tr_max)
+                    recent_costs = []
 
         t_total = time.perf_counter() - t_start
         timings = {

@@ -24,6 +24,12 @@ class Status(enum.Enum):
         "subproblem_unbounded",
         "a convex subproblem was unbounded: bound the variables or raise the trust-region weight w_tr",
     )
+    STALLED = (
+        "stalled",
+        "the iterates stand still (or the trust region is at w_tr_max) and the defect, virtual control and "
+        "violations stopped improving: stuck away from a feasible point (the problem may be infeasible); "
+        "try another starting w_tr or a better guess",
+    )
     SUBPROBLEM_FAILED = (
         "subproblem_failed",
         "the convex solver failed (numerical trouble): check the scaling, or try another backend",

@@ -101,7 +101,9 @@ def _plan(args: argparse.Namespace) -> int:
         between_nodes=0 if args.node_only else None,
     )
     ugv = mission.ugv.result
-    print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {ugv.iterations} iterations", flush=True)
+    tries = len(mission.ugv.attempts)
+    print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {mission.ugv.iterations} iterations"
+          + (f" over {tries} starts of the trust region ({ugv.message})" if tries > 1 else ""), flush=True)
     # Every output is staged beside the folder's files and moved into place
     # only once all are written (plan.json last): a run that fails or is
     # killed leaves the previous run's files untouched and consistent.

@@ -28,7 +28,7 @@ from problems.monitoring.launch import LaunchPlan, LaunchPlanner
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
 from problems.monitoring.scenario import Scenario
-from problems.monitoring.ugv import UGV_SETTINGS, WindowLayout, ugv_problem, window_layout
+from problems.monitoring.ugv import UGV_SETTINGS, UGV_W_TR_LADDER, WindowLayout, ugv_problem, window_layout
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,18 @@ class UgvPlan:
     result: ptr.Result
     compile_s: float
     wheelbase: float
+    attempts: tuple[ptr.Result, ...] = ()
+
+    @property
+    def iterations(self) -> int:
+        """PTR iterations over every attempt."""
+        return sum(r.iterations for r in self.attempts) if self.attempts else self.result.iterations
+
+    @property
+    def solve_s(self) -> float:
+        """Seconds of PTR over every attempt (compilation excluded)."""
+        runs = self.attempts or (self.result,)
+        return float(sum(r.timings.get("total", 0.0) for r in runs))
 
     def track(self, t_lo: float, t_hi: float, samples: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions ``[M, 2]`` and velocities ``[M, 2]`` of the UGV at ``M``
@@ -93,8 +105,11 @@ def plan_ugv(
     verbose: bool = False,
     settings: ptr.Settings | None = None,
     layout: WindowLayout | None = None,
+    ladder: tuple[float, ...] = UGV_W_TR_LADDER,
 ) -> UgvPlan:
-    """Step 2 of Algorithm 1: solve (26) for ``scenario``."""
+    """Step 2 of Algorithm 1: solve (26) for ``scenario``; when PTR does not
+    converge, solve again from the guess with each starting ``w_tr`` of
+    ``ladder`` in turn (``()``: once only)."""
     layout = layout or window_layout(scenario, law)
     kwargs = {} if between_nodes is None else {"between_nodes": between_nodes}
     problem = ugv_problem(scenario, law, layout, **kwargs)
@@ -104,9 +119,19 @@ def plan_ugv(
     t0 = time.perf_counter()
     solver = ptr.Solver(problem, settings)
     compile_s = time.perf_counter() - t0
-    result = solver.solve()
+    attempts = [solver.solve()]
+    # A solve that stalls or runs out of iterations is started again from the
+    # guess with the next starting trust-region weight (same compiled solver).
+    for w_tr in ladder:
+        if attempts[-1].converged:
+            break
+        if w_tr == settings.w_tr or not settings.w_tr_min <= w_tr <= settings.w_tr_max:
+            continue
+        attempts.append(solver.solve(settings=dataclasses.replace(settings, w_tr=w_tr)))
+    result = next((r for r in attempts if r.converged), attempts[-1])
     gamma = np.asarray(result.p, float) * scenario.uav.gamma_max
-    return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase)
+    return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase,
+                   tuple(attempts))
 
 
 @dataclass(frozen=True)

@@ -69,11 +69,17 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
         })
     solver: dict[str, Any] = {
         "ugv": {
-            "iterations": int(res.iterations),
+            "iterations": int(ugv.iterations),
             "converged": bool(res.converged),
-            "time_s": float(res.timings.get("total", 0.0)),
+            "time_s": ugv.solve_s,
             "compile_s": float(ugv.compile_s),
             "status": res.status.label,
+            "message": res.message,
+            "attempts": [
+                {"w_tr": float(r.history[0].w_tr) if r.history else None, "status": r.status.label,
+                 "iterations": int(r.iterations)}
+                for r in (ugv.attempts or (res,))
+            ],
         }
     }
     for s in mission.sorties:

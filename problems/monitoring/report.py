@@ -8,6 +8,14 @@ from typing import Any
 from problems.monitoring.scenario import Scenario
 
 
+def _attempts(attempts: list) -> str:
+    """``" (attempts: w_tr 0.01 stalled after 52, w_tr 1 converged after 366)"`` when there was more than one."""
+    if len(attempts) < 2:
+        return ""
+    return " (attempts: " + ", ".join(
+        f"w_tr {a['w_tr']:g} {a['status']} after {a['iterations']}" for a in attempts) + ")"
+
+
 def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -36,7 +44,8 @@ def render_report(
         f"- **Total monitoring time:** {mon.get('total_s', float('nan')):.1f} s optimized (28)/(29), "
         f"{mon.get('total_linear_s', float('nan')):.1f} s with the linear law (27)",
         f"- **UGV PTR:** {ugv['iterations']} iterations, {ugv['time_s']:.2f} s solving, "
-        f"{ugv['compile_s']:.2f} s compiling",
+        f"{ugv['compile_s']:.2f} s compiling"
+        + _attempts(ugv.get("attempts", [])),
         f"- **Reachable set:** T_rec = {plan['reachable_set']['T_rec']:.2f} s",
     ]
     if check_text is not None:

@@ -40,6 +40,7 @@ class SweepRow:
     N: int = 0
     T_f: float = float("nan")
     ugv_iterations: int = 0
+    ugv_attempts: int = 1
     ugv_s: float = float("nan")
     total_s: float = float("nan")
     recoveries_optimized: int = 0
@@ -60,7 +61,6 @@ def plan_and_check(seed: int) -> dict[str, Any]:
     mission = plan_mission(scenario)
     plan = plan_dict(mission)
     report = check_plan(scenario, plan)
-    res = mission.ugv.result
     row = SweepRow(
         seed=seed,
         ok=plan["status"] == "converged" and report.ok,
@@ -72,8 +72,9 @@ def plan_and_check(seed: int) -> dict[str, Any]:
         obstacles=len(scenario.obstacles),
         N=scenario.N,
         T_f=float(plan["T_f"]),
-        ugv_iterations=int(res.iterations),
-        ugv_s=float(res.timings["total"]),
+        ugv_iterations=int(mission.ugv.iterations),
+        ugv_s=mission.ugv.solve_s,
+        ugv_attempts=max(1, len(mission.ugv.attempts)),
         total_s=time.perf_counter() - t0,
         recoveries_optimized=sum(s.recovery.optimized for s in mission.sorties),
         launches_optimized=sum(bool(getattr(s.launch, "converged", False)) for s in mission.sorties),
@@ -144,13 +145,13 @@ def run_sweep(
 def format_table(result: SweepResult) -> str:
     """The sweep as a text table with a summary line."""
     head = f"{'seed':>5} {'ok':>3} {'status':>15} {'check':>6} {'viol':>4} {'clu':>3} {'tgt':>3} {'obs':>3} {'N':>3} " \
-           f"{'T_f':>8} {'iters':>5} {'ugv s':>7} {'total s':>7}"
+           f"{'T_f':>8} {'iters':>5} {'starts':>6} {'ugv s':>7} {'total s':>7}"
     lines = [head, "-" * len(head)]
     for r in result.rows:
         lines.append(
             f"{r.seed:>5} {'yes' if r.ok else 'NO':>3} {r.status:>15} {'ok' if r.check_ok else 'FAIL':>6} "
             f"{r.violations:>4} {r.clusters:>3} {r.targets:>3} {r.obstacles:>3} {r.N:>3} {r.T_f:>8.1f} "
-            f"{r.ugv_iterations:>5} {r.ugv_s:>7.1f} {r.total_s:>7.1f}"
+            f"{r.ugv_iterations:>5} {r.ugv_attempts:>6} {r.ugv_s:>7.1f} {r.total_s:>7.1f}"
         )
         if r.error and not r.ok:
             lines.append(f"      {r.error[:200]}")

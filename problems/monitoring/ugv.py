@@ -70,7 +70,18 @@ UGV_SETTINGS = ptr.Settings(
     w_tr=1e-2,
     w_tr_min=1e-3,
     tr_inputs_by_interval=True,
+    # A tail that drifts at the cost tolerance with steps that keep the
+    # defect just above its own (generated seed 1013: 800 iterations without
+    # converging) is stiffened every 10 iterations, and then settles.
+    tr_stall_iterations=10,
 )
+
+#: Starting trust-region weights :func:`problems.monitoring.mission.plan_ugv`
+#: tries in turn after a solve that does not converge (the first is
+#: ``UGV_SETTINGS.w_tr``'s own). A weak trust region makes fast progress but
+#: can overshoot into a region where the linearization fails (generated seed
+#: 1009 stalls from 1e-2 and converges from 1.0).
+UGV_W_TR_LADDER = (1.0, 0.1)
 
 
 @dataclass(frozen=True)

@@ -88,3 +88,66 @@ def test_interval_weighted_input_trust_region_reaches_the_same_optimum() -> None
 def test_tr_inputs_by_interval_must_be_a_bool() -> None:
     with pytest.raises(ValueError, match="tr_inputs_by_interval"):
         ptr.Settings(tr_inputs_by_interval=1)
+
+
+def _goal_inside_an_obstacle() -> ptr.Problem:
+    """The unicycle whose fixed goal lies inside a keep-out: no feasible
+    trajectory, so the violation at the last node can never vanish."""
+    import dataclasses
+
+    from problems import unicycle_obstacles
+
+    base = unicycle_obstacles.make()
+    trap = ptr.NonconvexConstraint(
+        name="around_goal", fn=unicycle_obstacles.keep_out((10.0, 0.0), 0.5), scale=0.25
+    )
+    return dataclasses.replace(base, nonconvex_constraints=(*base.nonconvex_constraints, trap))
+
+
+def test_a_solve_stuck_at_w_tr_max_stops_as_stalled_early() -> None:
+    import dataclasses
+
+    # The weight pinned at its maximum: the iterates settle against the trap.
+    settings = ptr.Settings(max_iterations=60, w_tr=1.0, w_tr_max=1.0, adapt_w_tr=False, stuck_iterations=10,
+                            verbose=False)
+    result = ptr.Solver(_goal_inside_an_obstacle(), settings).solve()
+    assert result.status is ptr.Status.STALLED
+    assert result.iterations == 10
+    assert "10 iterations with w_tr = 1" in result.message and result.violation > 0.1
+    off = ptr.Solver(_goal_inside_an_obstacle(), dataclasses.replace(settings, stuck_iterations=0)).solve()
+    assert off.status is ptr.Status.MAX_ITERATIONS and off.iterations == 60
+
+
+def test_solve_takes_other_loop_settings_but_not_compiled_ones() -> None:
+    import dataclasses
+
+    from problems import unicycle_obstacles
+
+    settings = ptr.Settings(max_iterations=200, verbose=False)
+    solver = ptr.Solver(unicycle_obstacles.make(), settings)
+    a = solver.solve()
+    b = solver.solve(settings=dataclasses.replace(settings, w_tr=0.1))
+    assert a.converged and b.converged
+    assert a.history[0].w_tr == settings.w_tr and b.history[0].w_tr == 0.1
+    assert b.tf == pytest.approx(a.tf, rel=1e-3)
+    with pytest.raises(ValueError, match="w_vc"):
+        solver.solve(settings=dataclasses.replace(settings, w_vc=10.0))
+
+
+def test_a_flat_cost_that_is_not_converged_stiffens_the_trust_region() -> None:
+    """``tr_stall_iterations``: the cost settles (to ``tol_cost``) long before
+    an unreachable defect tolerance; every 5 such iterations the weight is
+    multiplied by ``tr_factor``, and not without the rule."""
+    import dataclasses
+
+    from problems import unicycle_obstacles
+
+    base = ptr.Settings(max_iterations=60, w_tr=1.0, tol_cost=1e-3, tol_defect=0.0, adapt_w_tr=False, verbose=False)
+    plain = ptr.Solver(unicycle_obstacles.make(), base).solve()
+    stiff = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(base, tr_stall_iterations=5)).solve()
+    assert {r.w_tr for r in plain.history} == {base.w_tr}
+    w = np.array([r.w_tr for r in stiff.history])
+    rises = np.flatnonzero(w[1:] > w[:-1])
+    assert rises.size >= 3
+    assert np.all(np.diff(rises) >= 5)  # at most once per 5 iterations
+    assert np.allclose(w[rises + 1] / w[rises], base.tr_factor)
