@@ -58,11 +58,20 @@ def _env() -> dict:
     return {**os.environ, "PYTHONWARNINGS": "ignore", "PYTHONPATH": str(ROOT)}
 
 
-def ptr_cold(name: str) -> float:
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", COLD_PTR.format(name=name)], check=True, env=_env(), cwd=ROOT,
-                   stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+def ptr_cold(name: str) -> tuple[float, float]:
+    """Wall seconds of a fresh process (import, build, solve once): with an
+    empty JAX compilation cache, then again with the cache that one filled
+    (``ptr`` keeps JAX's persistent cache on by default)."""
+    import tempfile
+
+    times = []
+    with tempfile.TemporaryDirectory() as cache:
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", COLD_PTR.format(name=name)], check=True,
+                           env={**_env(), "PTR_JAX_CACHE": cache}, cwd=ROOT, stdout=subprocess.DEVNULL)
+            times.append(time.perf_counter() - t0)
+    return times[0], times[1]
 
 
 def run_ptr(name: str, repeats: int) -> dict:
@@ -98,7 +107,7 @@ def run_ptr(name: str, repeats: int) -> dict:
         "defect_multiple_shooting": defect["multiple_shooting"],
         "defect_single_shooting": defect["single_shooting"],
         "path_violation": pp.path_violation(case.f_np, case.path, r.t, r.X, r.U),
-        "cold_process_s": ptr_cold(name),
+        **dict(zip(("cold_process_s", "cold_cached_s"), ptr_cold(name), strict=True)),
         "trace": trace,
         "X": r.X.tolist(), "U": r.U.tolist(), "t": r.t.tolist(),
         "settings": {k: (v.name if hasattr(v, "name") else v) for k, v in vars(case.settings).items()
@@ -154,9 +163,10 @@ def run_openscvx(python: str, name: str, repeats: int) -> dict:
 
 
 def fmt_row(case: str, tool: str, r: dict) -> str:
+    cached = f"{r['cold_cached_s']:7.2f}" if "cold_cached_s" in r else f"{'-':>7s}"
     return (f"{case:40s} {tool:9s} {r['t_final']:10.5f} {r['iterations']:5d} {1e3 * r['warm_solve_s']:9.1f} "
-            f"{r['warm_per_iteration_ms']:7.2f} {r['cold_process_s']:7.2f} {r['defect_multiple_shooting']:9.1e} "
-            f"{r['defect_single_shooting']:9.1e} {r['path_violation']:9.1e}")
+            f"{r['warm_per_iteration_ms']:7.2f} {r['cold_process_s']:7.2f} {cached} "
+            f"{r['defect_multiple_shooting']:9.1e} {r['defect_single_shooting']:9.1e} {r['path_violation']:9.1e}")
 
 
 def main() -> None:
@@ -183,7 +193,7 @@ def main() -> None:
         print(f"done {name}", flush=True)
 
     header = (f"{'case':40s} {'tool':9s} {'t_f':>10s} {'iters':>5s} {'warm ms':>9s} {'ms/it':>7s} {'cold s':>7s} "
-              f"{'defect':>9s} {'def(1sh)':>9s} {'path':>9s}")
+              f"{'cached':>7s} {'defect':>9s} {'def(1sh)':>9s} {'path':>9s}")
     print(header)
     print("-" * len(header))
     for row in rows:
@@ -206,6 +216,7 @@ def main() -> None:
                 "defect < 1e-6": p["defect_multiple_shooting"] < 1e-6,
                 "warm >= 2x faster": o["warm_solve_s"] >= 2 * p["warm_solve_s"],
                 "cold < 5 s": p["cold_process_s"] < 5.0,
+                "cold < 5 s, compilation cached": p["cold_cached_s"] < 5.0,
             }
             if row["case"] in ("dubins_car", "brachistochrone"):
                 checks["within 0.5 % of t*"] = p["t_final"] <= 1.005 * row["t_opt"]

@@ -87,4 +87,5 @@ def used_columns(coeffs: Iterable[np.ndarray], width: int) -> np.ndarray:
 
 
 def dense_columns(name: str, labels: Sequence[str]) -> Columns:
+    """Every column active (``Settings.sparse_jacobians`` off)."""
     return Columns(name, np.arange(len(labels)), len(labels), tuple(labels))

@@ -64,3 +64,22 @@ def test_summary_json_is_written_whole(sweep, tmp_path: Path) -> None:
     data = json.loads((tmp_path / "sweep.json").read_text())
     assert data["success_rate"] == pytest.approx(0.75) and len(data["rows"]) == 4
     assert [p.name for p in tmp_path.iterdir()] == ["sweep.json"]
+
+
+def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -> None:
+    """``ptr-mission sweep`` end to end on 4 generated scenarios (seeds
+    1004-1007, 4-6 clusters, with and without obstacles) on a local Dask
+    cluster: every one planned, converged and passing the independent check
+    (the 100-scenario measurement is a benchmark, see benchmarks/README.md)."""
+    from problems.monitoring.cli import main
+
+    code = main(["sweep", "--count", "4", "--seed", "1004", "--workers", "2", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    rows = data["rows"]
+    assert [r["seed"] for r in rows] == [1004, 1005, 1006, 1007]
+    failed = [(r["seed"], r["status"], r["error"]) for r in rows if not r["ok"]]
+    assert not failed, failed
+    assert code == 0
+    assert all(r["check_ok"] and r["violations"] == 0 for r in rows)
+    assert "4/4 planned, converged and passed the check (100 %)" in out
