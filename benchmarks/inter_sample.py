@@ -63,7 +63,8 @@ def compare(name: str, scenario: Scenario) -> list[dict]:
         res = ugv.result
         row = {
             "scenario": name, "mode": mode, "status": res.status.label, "T_f": float(ugv.t[-1]),
-            "iterations": res.iterations, "solve_s": res.timings["total"], "compile_s": ugv.compile_s,
+            "iterations": ugv.iterations, "starts": max(1, len(ugv.attempts)), "solve_s": ugv.solve_s,
+            "compile_s": ugv.compile_s,
             "wall_s": wall, **between_node_excess(scenario, law, ugv),
         }
         rows.append(row)
@@ -82,9 +83,27 @@ def main() -> None:
     rows = compare("reference", load_scenario(CASE_STUDY))
     for seed in range(args.seed, args.seed + args.count):
         rows += compare(f"random-{seed}", random_scenario(seed)[0])
+    print(summary(rows))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps(rows, indent=1))
     print(f"wrote {args.out}")
+
+
+def summary(rows: list[dict]) -> str:
+    """Per mode: converged count, worst excesses, how many plans violate at all, median T_f and iterations."""
+    lines = [f"{'mode':>10} {'converged':>9} {'violating':>9} {'worst obstacle m':>16} {'worst speed m/s':>15} "
+             f"{'worst sets rel':>14} {'median T_f':>10} {'median iters':>12} {'median solve s':>14}"]
+    for mode in ("node-only", "continuous"):
+        sel = [r for r in rows if r["mode"] == mode]
+        bad = [r for r in sel if r["obstacle_penetration_m"] > 1.0 or r["speed_excess_mps"] > 0.05
+               or r["rendezvous_excess_rel"] > 1e-3]
+        lines.append(
+            f"{mode:>10} {sum(r['status'] == 'converged' for r in sel):>5}/{len(sel):<3} {len(bad):>5}/{len(sel):<3} "
+            f"{max(r['obstacle_penetration_m'] for r in sel):16.1f} {max(r['speed_excess_mps'] for r in sel):15.2f} "
+            f"{max(r['rendezvous_excess_rel'] for r in sel):14.4f} {np.median([r['T_f'] for r in sel]):10.1f} "
+            f"{np.median([r['iterations'] for r in sel]):12.0f} {np.median([r['solve_s'] for r in sel]):14.1f}"
+        )
+    return "\n".join(lines) + "\n(violating: beyond the plan checker's slacks, 1 m, 0.05 m/s, 1e-3 relative)"
 
 
 if __name__ == "__main__":
