@@ -8,8 +8,9 @@
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
 sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
-figures and DIR/report.md, each file written beside and renamed into place.
-It ends with the independent check of the plan it wrote.
+figures and DIR/report.md, all staged in a hidden folder and moved into
+place together once written (a failed or killed run leaves the previous
+outputs untouched). It ends with the independent check of the plan it wrote.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
