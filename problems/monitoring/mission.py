@@ -168,9 +168,28 @@ def plan_ugv(
             continue
         attempts.append(solver.solve(settings=dataclasses.replace(settings, w_tr=w_tr)))
     result = next((r for r in attempts if r.converged), attempts[-1])
-    gamma = np.asarray(result.p, float) * scenario.uav.gamma_max
+    gamma = return_budgets(scenario, law, result.X, layout.windows, np.asarray(result.p, float))
     return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase,
                    tuple(attempts))
+
+
+def return_budgets(
+    scenario: Scenario, law: RecoveryLaw, X: np.ndarray, windows: tuple[tuple[int, int], ...], p: np.ndarray
+) -> np.ndarray:
+    """The return budgets gamma_e^(j) [J] of (26): ``p * gamma_max``, each
+    raised to the largest level ``(x_g - p_m)' P_e (x_g - p_m)`` (13) its
+    window nodes reach. The solver meets the nodes' (25) only to its
+    tolerance (about 1e-8 of gamma_max, a relative 1e-6 of a small gamma);
+    raising gamma by that much puts every window node inside R_K(p_m, gamma)
+    exactly, as the recovery (27) needs."""
+    gamma = np.asarray(p, float) * scenario.uav.gamma_max
+    Pe = law.P_e[:2, :2]
+    for cluster, (k1, k2) in zip(scenario.clusters, windows, strict=True):
+        d = X[k1 : k2 + 1, None, :2] - cluster.targets[None, :, :]
+        level = np.einsum("kji,il,kjl->kj", d, Pe, d).max(axis=0)
+        ids = np.asarray(cluster.target_ids)
+        gamma[ids] = np.minimum(np.maximum(gamma[ids], level), scenario.uav.gamma_max)
+    return gamma
 
 
 @dataclass(frozen=True)
