@@ -166,13 +166,13 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 
     ok = sorted((r for r in rows if "ms_per_iteration" in r), key=lambda r: (r["N"], r["repeat"]))
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
-    for key, style in zip(("ms_per_iteration", *(f"ms_{k}" for k in SPLIT)), ("k-o", "C0--", "C1--", "C2--",
-                                                                            "C3--", "C4--"), strict=True):
+    colors = {"ms_per_iteration": "k", **{f"ms_{k}": f"C{i}" for i, k in enumerate(SPLIT)}}
+    for key, color in colors.items():
         for rep, marker in ((1, "o"), (2, "s"), (4, "^")):
             sel = [r for r in ok if r["repeat"] == rep]
             if sel:
-                ax[0].loglog([r["N"] for r in sel], [r[key] for r in sel], style[:-1] if len(sel) > 1 else "",
-                             marker=marker, color=style[:2] if style[0] == "C" else "k",
+                ax[0].loglog([r["N"] for r in sel], [r[key] for r in sel], marker=marker, color=color,
+                             linestyle="-" if key == "ms_per_iteration" else "--",
                              label=key.removeprefix("ms_") if rep == 1 else None)
     ns = np.array(sorted({r["N"] for r in ok}), float)
     if ns.size > 1:
@@ -222,7 +222,9 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         if proc.returncode != 0:
-            tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+            tail = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+            if proc.returncode < 0:
+                tail = f"killed by signal {-proc.returncode} (the kernel's out-of-memory killer?); {tail}"
             rows.append({"case": f"x{rep}, N = {n}", "N": n, "repeat": rep, "error": tail})
         else:
             rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
