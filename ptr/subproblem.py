@@ -256,17 +256,7 @@ class Subproblem:
         if n_p:
             tr_terms.append(cp.sum_squares(w * self.ph - self.pw_ref))
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])
-        # The penalties enter through epigraph variables: CVXPY's extraction
-        # of a quadratic objective's coefficients makes a dense (variables in
-        # the objective) x (parameter entries) array, and the buffers (one per
-        # linearized row) would put thousands of variables there (25 GB for
-        # the UGV problem with its layout repeated 4 times).
-        t_vc = cp.Variable(nonneg=True, name="virtual_control_l1")
-        t_vb = cp.Variable(nonneg=True, name="virtual_buffers_l1")
-        constraints += [self.vc_expr <= t_vc]
-        if vb_terms:
-            constraints.append(self.vb_expr <= t_vb)
-        objective = self.cost_expr + settings.w_vc * t_vc + settings.w_vb * t_vb + self.tr_expr
+        objective = self.cost_expr + settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr + self.tr_expr
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
         if not self.cvx.is_dpp():
             raise ValueError(
