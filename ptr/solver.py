@@ -181,9 +181,7 @@ class Solver:
         w_tr = settings.w_tr
         last_step: np.ndarray | None = None
         retries = 0
-        recent_costs: list[float] = []  # since the last stall stiffening
-        at_max = 0  # iterations in a row with w_tr at w_tr_max
-        infeasibility_then = float("inf")  # ... and the infeasibility when that began
+        watch = _StallWatch(settings)
 
         for it in range(1, settings.max_iterations + 1):
             t_it = time.perf_counter()
@@ -265,33 +263,18 @@ class Solver:
                 )
                 message = f"{Status.CONVERGED.message} ({reason})"
                 break
-            infeasibility = max(defect, sol.vc_l1, sol.vb_l1, violation)
-            # Stuck: nothing left to shrink (the weight at its maximum) or the
-            # iterates standing still, and still infeasible.
-            if settings.stuck_iterations and (w_tr >= settings.w_tr_max or step <= settings.tol_step):
-                at_max += 1
-                if at_max == 1:
-                    infeasibility_then = infeasibility
-                if at_max >= settings.stuck_iterations and infeasibility > 0.9 * infeasibility_then:
-                    status = Status.STALLED
-                    message = (
-                        f"iteration {it}: {Status.STALLED.message} ({at_max} iterations with w_tr = {w_tr:g} "
-                        f"and the step at most {max(step, settings.tol_step):.2e}: "
-                        f"defect {defect:.2e}, virtual control {sol.vc_l1:.2e}, buffers {sol.vb_l1:.2e}, "
-                        f"violation {violation:.2e})"
-                    )
-                    break
-                if at_max >= settings.stuck_iterations:
-                    at_max = 0  # still improving: watch the next stretch
-            else:
-                at_max = 0
-            n_stall = settings.tr_stall_iterations
-            if n_stall:
-                recent_costs = [*recent_costs[-(n_stall - 1):], cost] if n_stall > 1 else [cost]
-                spread = max(recent_costs) - min(recent_costs)
-                if len(recent_costs) == n_stall and spread <= n_stall * settings.tol_cost * max(1.0, abs(cost)):
-                    w_tr = min(w_tr * settings.tr_factor, settings.w_tr_max)
-                    recent_costs = []
+            stuck_for = watch.stuck(w_tr, step, max(defect, sol.vc_l1, sol.vb_l1, violation))
+            if stuck_for:
+                status = Status.STALLED
+                message = (
+                    f"iteration {it}: {Status.STALLED.message} ({stuck_for} iterations with w_tr = {w_tr:g} "
+                    f"and the step at most {max(step, settings.tol_step):.2e}: "
+                    f"defect {defect:.2e}, virtual control {sol.vc_l1:.2e}, buffers {sol.vb_l1:.2e}, "
+                    f"violation {violation:.2e})"
+                )
+                break
+            if watch.flat_cost(cost):
+                w_tr = min(w_tr * settings.tr_factor, settings.w_tr_max)
 
         t_total = time.perf_counter() - t_start
         timings = {
@@ -340,6 +323,46 @@ def input_weights(s: np.ndarray) -> np.ndarray:
     s = np.asarray(s, float)
     padded = np.concatenate([[s[0]], s, [s[-1]]])
     return np.clip(0.5 * (padded[:-1] + padded[1:]) / np.mean(s), INPUT_WEIGHT_RANGE[0], INPUT_WEIGHT_RANGE[1])
+
+
+class _StallWatch:
+    """The loop's two watches over the accepted iterations of one solve:
+    ``Settings.stuck_iterations`` (stuck at an infeasible point: stop) and
+    ``Settings.tr_stall_iterations`` (a settled cost, not converged: stiffen)."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.stuck_count = 0  # iterations in a row at w_tr_max or with a step below tol_step
+        self.infeasibility_then = float("inf")  # the infeasibility when that stretch began
+        self.costs: list[float] = []  # since the last stiffening
+
+    def stuck(self, w_tr: float, step: float, infeasibility: float) -> int:
+        """The length of the stuck stretch when the solve should stop, else 0."""
+        st = self.settings
+        if not st.stuck_iterations or not (w_tr >= st.w_tr_max or step <= st.tol_step):
+            self.stuck_count = 0
+            return 0
+        self.stuck_count += 1
+        if self.stuck_count == 1:
+            self.infeasibility_then = infeasibility
+        if self.stuck_count < st.stuck_iterations:
+            return 0
+        if infeasibility > 0.9 * self.infeasibility_then:
+            return self.stuck_count
+        self.stuck_count = 0  # still improving: watch the next stretch
+        return 0
+
+    def flat_cost(self, cost: float) -> bool:
+        """Whether the cost has settled over the last ``tr_stall_iterations`` iterations."""
+        n = self.settings.tr_stall_iterations
+        if not n:
+            return False
+        self.costs = [*self.costs[-(n - 1):], cost] if n > 1 else [cost]
+        settled = max(self.costs) - min(self.costs) <= n * self.settings.tol_cost * max(1.0, abs(cost))
+        if len(self.costs) == n and settled:
+            self.costs = []
+            return True
+        return False
 
 
 def _adapt_weight(
