@@ -136,3 +136,28 @@ def test_reference_plan_holds_between_the_nodes(scenario, law, reference) -> Non
     assert worst_speed <= 0.05  # m/s, the plan checker's slack
     assert worst_level >= 1.0  # outside every (true) ellipse
     assert worst_set <= 1e-3  # relative, the plan checker's slack
+
+
+def test_track_for_the_launch_interpolates_the_ugv_to_millimetres(scenario, reference) -> None:
+    """``UgvPlan.track``'s 200 samples (node times, time and velocity
+    variation) under the launch's Hermite interpolant, against the dense
+    integration, over the first two windows' span (a window, the drive and its
+    turns, the next window): far inside the checker's 1 m and 0.05 m/s."""
+    from problems.monitoring.launch import hermite
+    from problems.monitoring.mission import UgvPlan
+
+    layout, _, result = reference
+    plan = UgvPlan(result.t, result.X, result.U, layout.windows, np.zeros(len(scenario.targets)), result, 0.0,
+                   scenario.ugv_wheelbase)
+    (k1, _), (_, k2b) = plan.windows[0], plan.windows[1]
+    t_lo, t_hi = float(plan.t[k1]), float(plan.t[k2b])
+    times, P, V = plan.track(t_lo, t_hi, 200)
+    assert times.size == 200 and np.all(np.diff(times) > 0) and times[0] == t_lo and times[-1] == t_hi
+    inside = plan.t[(plan.t > t_lo) & (plan.t < t_hi)]
+    assert np.all(np.isin(inside, times))
+    dense = np.linspace(t_lo, t_hi, 20_000)
+    truth = plan.states_at(dense)
+    v_true = np.column_stack([truth[:, 3] * np.cos(truth[:, 2]), truth[:, 3] * np.sin(truth[:, 2])])
+    p_h, v_h = hermite(times, P, V, dense, xp=np)
+    assert np.max(np.linalg.norm(p_h - truth[:, :2], axis=1)) < 0.05
+    assert np.max(np.linalg.norm(v_h - v_true, axis=1)) < 0.01
