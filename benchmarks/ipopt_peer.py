@@ -294,8 +294,9 @@ def launch_spec() -> Spec:
 
 def ugv_spec() -> Spec:
     """The UGV problem (26) of the reference scenario, with its between-node
-    constraints: the obstacle keep-outs and, inside the windows, the
-    rendezvous sets at ``BETWEEN_NODES`` points of every interval (on the flow
+    constraints: the obstacle keep-outs at ``BETWEEN_NODES`` points of every
+    interval and, inside the windows, the rendezvous sets at
+    ``rendezvous_constraint_points(BETWEEN_NODES)`` points (on the flow
     integrated from the interval's first node, with the RK4 steps of
     ``ptr.integrate.foh_flow_points``), the speed bound on whole intervals
     (its Bernstein coefficient) and every convex constraint of
@@ -349,21 +350,27 @@ def ugv_spec() -> Spec:
 
     # the states at the M points of every interval, as foh_flow_points
     xs, u0s, u1s, ss = ca.SX.sym("x", 4), ca.SX.sym("u0", 2), ca.SX.sym("u1", 2), ca.SX.sym("s")
-    per = max(2, -(-substeps // (M + 1)))
-    h = 1.0 / ((M + 1) * per)
-    x, pts, i = xs, [], 0
-    for _ in range(M):
-        for _ in range(per):
-            tau = i * h
-            rhs = lambda t, y: ss * f(y, u0s + t * (u1s - u0s), None)  # noqa: E731
-            k1 = rhs(tau, x)
-            k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
-            k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
-            k4 = rhs(tau + h, x + h * k3)
-            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-            i += 1
-        pts.append(x)
-    points = ca.Function("points", [xs, u0s, u1s, ss], [ca.horzcat(*pts)]).map(N)
+
+    def flow_points(m_points: int):
+        per = max(2, -(-substeps // (m_points + 1)))
+        h = 1.0 / ((m_points + 1) * per)
+        x, pts, i = xs, [], 0
+        for _ in range(m_points):
+            for _ in range(per):
+                tau = i * h
+                rhs = lambda t, y: ss * f(y, u0s + t * (u1s - u0s), None)  # noqa: E731
+                k1 = rhs(tau, x)
+                k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
+                k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
+                k4 = rhs(tau + h, x + h * k3)
+                x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+                i += 1
+            pts.append(x)
+        return ca.Function("points", [xs, u0s, u1s, ss], [ca.horzcat(*pts)]).map(N)
+
+    # the obstacles at M points, the rendezvous sets at the plugin's denser MR
+    MR = ugv_mod.rendezvous_constraint_points(M)
+    points, points_r = flow_points(M), flow_points(MR)
 
     def cons(V):
         X, U, s, p = V.X, V.U, V.s, V.p
@@ -382,18 +389,22 @@ def ugv_spec() -> Spec:
             out.append((keep_out(P[0, :], P[1, :], ob), -np.inf, 0.0))
         out.append(((X[:-1, 3] + 0.5 * s * U[:-1, 0] - v_max) / v_max, -np.inf, 0.0))
         out.append(((-X[:-1, 3] - 0.5 * s * U[:-1, 0]) / v_max, -np.inf, 0.0))
+        PR = points_r(X[:-1, :].T, U[:-1, :].T, U[1:, :].T, s.T)  # [4, N * MR]
         for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
             for k in range(k1, k2):
-                for m in range(M):
-                    y = P[0:2, k * M + m]
+                for m in range(MR):
+                    y = PR[0:2, k * MR + m]
                     for q, j in zip(c.targets, c.target_ids, strict=True):
                         d = y - q
                         out.append((ca.mtimes([d.T, Pc, d]) - shrink, -np.inf, 0.0))
                         out.append((ca.mtimes([d.T, Pe_n, d]) - shrink * p[j], -np.inf, 0.0))
         return out
 
-    pts_np = jax.jit(jax.vmap(lambda x, u0, u1, s_: foh_flow_points(
-        pb.dynamics, x, u0, u1, s_, jnp.zeros(0), {}, substeps, M)))
+    def numpy_points(m_points: int):
+        return jax.jit(jax.vmap(lambda x, u0, u1, s_: foh_flow_points(
+            pb.dynamics, x, u0, u1, s_, jnp.zeros(0), {}, substeps, m_points)))
+
+    pts_np, pts_r_np = numpy_points(M), numpy_points(MR)
 
     def viol(Z):
         X, U, s, p = Z.X, Z.U, Z.s, Z.p
@@ -409,6 +420,7 @@ def ugv_spec() -> Spec:
         mid = X[:-1, 3] + 0.5 * s * U[:-1, 0]  # the middle Bernstein coefficient of the speed
         out["speed_between"] = float(max(np.max(mid - v_max), np.max(-mid)))
         worst = -np.inf
+        P = np.asarray(pts_r_np(X[:-1], U[:-1], U[1:], s))  # [N, MR, 4]
         for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
             q = np.asarray(c.targets)
             ids = np.asarray(c.target_ids)
@@ -425,7 +437,8 @@ def ugv_spec() -> Spec:
     def cost_np(Z):
         return float((sc.w_time * Z.tf + sc.w_input * np.sum(Z.U**2) + sc.w_gamma * np.sum(Z.p)) / T_ref)
 
-    return Spec("UGV (26), reference scenario, 7 points between nodes", pb, ugv_mod.UGV_SETTINGS, f, cost_ca, cost_np,
+    return Spec(f"UGV (26), reference scenario, {M} points between nodes ({MR} in the windows)", pb,
+                ugv_mod.UGV_SETTINGS, f, cost_ca, cost_np,
                 cons_ca=cons, viol_np=viol, guess=guess)
 
 
