@@ -321,14 +321,7 @@ def ugv_spec() -> Spec:
     guess = pb.guess({})
     T_ref = float(np.sum(ugv_mod.ugv_guess(sc, layout).s))
     gamma_max = sc.uav.gamma_max
-    node_rows, target_rows, target_pos = [], [], []
-    for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
-        for j, q in zip(c.target_ids, c.targets, strict=True):
-            for k in range(k1, k2 + 1):
-                node_rows.append(k)
-                target_rows.append(j)
-                target_pos.append(q)
-    target_pos = np.array(target_pos)
+    node_rows, target_rows, target_pos = ugv_mod.rendezvous_rows(sc, layout.windows)
     Pc, Pe_n = law.P_c[:2, :2], law.P_e[:2, :2] / gamma_max
     in_window = np.zeros(N, bool)
     for k1, k2 in layout.windows:
@@ -375,7 +368,7 @@ def ugv_spec() -> Spec:
     def cons(V):
         X, U, s, p = V.X, V.U, V.s, V.p
         out = []
-        for r, (k, j) in enumerate(zip(node_rows, target_rows, strict=True)):
+        for r, (k, j) in enumerate(zip(node_rows.tolist(), target_rows.tolist(), strict=True)):
             d = X[k, 0:2].T - target_pos[r]
             out.append((ca.mtimes([d.T, Pc, d]) - 1.0, -np.inf, 0.0))
             out.append((ca.mtimes([d.T, Pe_n, d]) - p[j], -np.inf, 0.0))

@@ -215,6 +215,21 @@ def rendezvous_constraint_points(between_nodes: int) -> int:
     return 2 * between_nodes + 1 if between_nodes else 0
 
 
+def rendezvous_rows(
+    scenario: Scenario, windows: tuple[tuple[int, int], ...]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of the window-node rendezvous constraints (25), one per
+    (window node, target) pair: node indices, target indices, target positions ``[R, 2]``."""
+    node_rows, target_rows, target_pos = [], [], []
+    for c, (k1, k2) in zip(scenario.clusters, windows, strict=True):
+        for j, q in zip(c.target_ids, c.targets, strict=True):
+            for k in range(k1, k2 + 1):
+                node_rows.append(k)
+                target_rows.append(j)
+                target_pos.append(q)
+    return np.array(node_rows, int), np.array(target_rows, int), np.array(target_pos, float).reshape(-1, 2)
+
+
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
     """Inflation [m] of every obstacle so that the path between two constraint
     points cannot cut into the true ellipse: a chord of length ``d`` between
@@ -253,17 +268,7 @@ def ugv_problem(
     T_ref = float(np.sum(guess.s))
     gamma_max = scenario.uav.gamma_max
     n_targets = sum(len(c.target_ids) for c in scenario.clusters)
-    # Rows of the rendezvous constraints: (window node, target) pairs.
-    node_rows, target_rows, target_pos = [], [], []
-    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
-        for j, q in zip(c.target_ids, c.targets, strict=True):
-            for k in range(k1, k2 + 1):
-                node_rows.append(k)
-                target_rows.append(j)
-                target_pos.append(q)
-    node_rows = np.array(node_rows)
-    target_rows = np.array(target_rows)
-    target_pos = np.array(target_pos)
+    node_rows, target_rows, target_pos = rendezvous_rows(scenario, layout.windows)
     Pc = law.P_c[:2, :2]
     Pe_n = law.P_e[:2, :2] / gamma_max
     Lc = np.linalg.cholesky(Pc)  # P = Lc Lc^T
