@@ -100,6 +100,12 @@ class Settings:
             entries, so CVXPY compiles faster in less memory. A left-out
             column that turns non-zero stops the solve with a message; turn
             this off then.
+        direct_rows: with Clarabel, keep the rows that change every iteration
+            (the discretized dynamics, eq. 23, and the linearized non-convex
+            constraints) out of CVXPY and stack them straight onto its conic
+            data (:mod:`ptr.assembly`): CVXPY's compile time and memory then
+            no longer grow as variables x parameter entries. The problem
+            solved is the same. Other backends always take the CVXPY path.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         solver: convex backend.
         solver_options: passed to the backend through CVXPY.
@@ -129,6 +135,7 @@ class Settings:
     stuck_iterations: int = 30
     subproblem_retries: int = 2
     sparse_jacobians: bool = True
+    direct_rows: bool = True
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -163,7 +170,7 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float in (0, 1), got {value!r}")
         if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
             raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
-        for name in ("adapt_w_tr", "tr_inputs_by_interval", "sparse_jacobians"):
+        for name in ("adapt_w_tr", "tr_inputs_by_interval", "sparse_jacobians", "direct_rows"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):
@@ -180,7 +187,8 @@ class Settings:
 #: The settings a compiled :class:`ptr.solver.Solver` is built with (the
 #: convex problem, its penalties and the discretization); the others only steer
 #: the loop and may change per solve (``Solver.solve(settings=...)``).
-COMPILED_FIELDS = ("w_vc", "w_vb", "rk4_substeps", "solver", "solver_options", "sparse_jacobians")
+COMPILED_FIELDS = ("w_vc", "w_vb", "rk4_substeps", "solver", "solver_options", "sparse_jacobians",
+                   "direct_rows")
 
 
 def _is_real(value: object) -> bool:

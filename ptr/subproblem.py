@@ -22,15 +22,18 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
+from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
 from ptr.linearize import Model
 from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
-from ptr.settings import Settings
+from ptr.settings import ConvexSolver, Settings
 from ptr.status import SubproblemStatus, map_cvxpy_status
 from ptr.structure import Columns, dense_columns, interval_labels, node_labels, used_columns
 
@@ -99,6 +102,8 @@ class Subproblem:
         self.problem = problem
         self.scaling = scaling
         self.settings = settings
+        #: The linearization rows go straight into Clarabel's data (:mod:`ptr.assembly`).
+        self.direct = settings.direct_rows and settings.solver is ConvexSolver.CLARABEL
         nx, nu, N, n_p = problem.nx, problem.nu, problem.N, problem.n_params
         sc = scaling
 
@@ -153,6 +158,29 @@ class Subproblem:
         Z = cp.hstack(Z_parts)
         Zn = cp.hstack(Zn_parts)
         z_labels, zn_labels = interval_labels(problem), node_labels(problem)
+        ref_vars = [self.Xh, self.Uh, self.sh] + ([self.ph] if n_p else [])
+        blocks: list[RowBlock] = []
+
+        def refs(V: cp.Expression, rows: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Which variable entry each ``V[rows][:, active]`` is: (slot in ref_vars, flat index)."""
+            k = np.broadcast_to(np.asarray(rows)[:, None], (rows.size, active.size))
+            c = np.broadcast_to(active[None, :], k.shape)
+            slot, flat = np.zeros(k.shape, int), np.zeros(k.shape, int)
+            x_ = c < nx
+            slot[x_], flat[x_] = 0, fortran_index((N + 1, nx), k[x_], c[x_])
+            u_ = (c >= nx) & (c < nx + nu)
+            slot[u_], flat[u_] = 1, fortran_index((N + 1, nu), k[u_], c[u_] - nx)
+            if V is Zn:
+                p_ = c >= nx + nu
+                slot[p_], flat[p_] = 3, c[p_] - nx - nu
+            else:
+                u1 = (c >= nx + nu) & (c < nx + 2 * nu)
+                slot[u1], flat[u1] = 1, fortran_index((N + 1, nu), k[u1] + 1, c[u1] - nx - nu)
+                s_ = c == nx + 2 * nu
+                slot[s_], flat[s_] = 2, k[s_]
+                p_ = c > nx + 2 * nu
+                slot[p_], flat[p_] = 3, c[p_] - nx - 2 * nu - 1
+            return slot, flat
 
         def columns(name: str, coeffs: list[np.ndarray], labels: tuple[str, ...]) -> Columns:
             if not samples:
@@ -164,14 +192,22 @@ class Subproblem:
         constraints: list = []
         # Dynamics (eq. 23) with virtual control.
         self.dyn_cols = columns("dynamics", [m.dyn_coeff for m in samples], z_labels)
-        self.dyn_coeff = cp.Parameter((N * nx, self.dyn_cols.active.size), name="dyn_coeff")
-        self.dyn_offset = cp.Parameter(N * nx, name="dyn_offset")
         rows = np.repeat(np.arange(N), nx)
-        constraints.append(
-            cp.sum(cp.multiply(self.dyn_coeff, Z[rows][:, self.dyn_cols.active]), axis=1) + self.dyn_offset
-            + self.nu_vc
-            == cp.reshape(self.Xh[1:], (N * nx,), order="C")
-        )
+        if self.direct:
+            self.dyn_coeff = Values((N * nx, self.dyn_cols.active.size), "dyn_coeff")
+            self.dyn_offset = Values((N * nx,), "dyn_offset")
+            slot, flat = refs(Z, rows, self.dyn_cols.active)
+            next_x = fortran_index((N + 1, nx), rows + 1, np.tile(np.arange(nx), N))
+            blocks.append(RowBlock("dynamics", True, self.dyn_coeff, self.dyn_offset, ref_vars, slot, flat,
+                                   [(self.nu_vc, np.arange(N * nx), 1.0), (self.Xh, next_x, -1.0)]))
+        else:
+            self.dyn_coeff = cp.Parameter((N * nx, self.dyn_cols.active.size), name="dyn_coeff")
+            self.dyn_offset = cp.Parameter(N * nx, name="dyn_offset")
+            constraints.append(
+                cp.sum(cp.multiply(self.dyn_coeff, Z[rows][:, self.dyn_cols.active]), axis=1) + self.dyn_offset
+                + self.nu_vc
+                == cp.reshape(self.Xh[1:], (N * nx,), order="C")
+            )
 
         # Non-convex constraints, linearized, with virtual buffers: at the nodes
         # (against Zn) and between the nodes (against the interval variables Z).
@@ -191,15 +227,28 @@ class Subproblem:
                 R = rows_of.size * per_row
                 cols = columns(f"constraint {con.name!r} ({tag})",
                                [getattr(m, field_name)[i].coeff for m in samples], labels)
-                G = cp.Parameter((R, cols.active.size), name=f"G_{con.name}_{tag}")
-                g0 = cp.Parameter(R, name=f"g0_{con.name}_{tag}")
-                lin = cp.sum(cp.multiply(G, V[np.repeat(rows_of, per_row)][:, cols.active]), axis=1) + g0
-                if con.kind is ConstraintKind.INEQUALITY:
-                    zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}_{tag}")
-                    constraints.append(lin <= zeta)
-                else:
+                inequality = con.kind is ConstraintKind.INEQUALITY
+                block_rows = np.repeat(rows_of, per_row)
+                if self.direct:
+                    G = Values((R, cols.active.size), f"G_{con.name}_{tag}")
+                    g0 = Values((R,), f"g0_{con.name}_{tag}")
+                    # A plain variable (CVXPY would swap a nonneg one for a new one).
                     zeta = cp.Variable(R, name=f"buffer_{con.name}_{tag}")
-                    constraints.append(lin == zeta)
+                    if inequality:
+                        constraints.append(zeta >= 0)
+                    slot, flat = refs(V, block_rows, cols.active)
+                    blocks.append(RowBlock(f"{con.name} ({tag})", not inequality, G, g0, ref_vars, slot, flat,
+                                           [(zeta, np.arange(R), -1.0)]))
+                else:
+                    G = cp.Parameter((R, cols.active.size), name=f"G_{con.name}_{tag}")
+                    g0 = cp.Parameter(R, name=f"g0_{con.name}_{tag}")
+                    lin = cp.sum(cp.multiply(G, V[block_rows][:, cols.active]), axis=1) + g0
+                    if inequality:
+                        zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}_{tag}")
+                        constraints.append(lin <= zeta)
+                    else:
+                        zeta = cp.Variable(R, name=f"buffer_{con.name}_{tag}")
+                        constraints.append(lin == zeta)
                 self.con_groups.append((G, g0, field_name, i, cols))
                 self.buffers.append((zeta, con.kind))
 
@@ -258,6 +307,7 @@ class Subproblem:
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])
         objective = self.cost_expr + settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr + self.tr_expr
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
+        self.rows = DirectRows(blocks) if self.direct else None
         if not self.cvx.is_dpp():
             raise ValueError(
                 f"Problem {problem.name!r}: the convex subproblem is not DPP; a plugin's convex cost or "
@@ -279,12 +329,23 @@ class Subproblem:
             for con in pb.nonconvex_constraints
         ]
 
+    @property
+    def parameter_entries(self) -> int:
+        """Scalar entries updated every iteration: CVXPY parameters and direct rows' values."""
+        return sum(p.size for p in self.cvx.parameters()) + (self.rows.parameter_entries if self.rows else 0)
+
     def compile(self) -> None:
         """Canonicalize once now (CVXPY caches it), so solves start warm."""
         for param in self.cvx.parameters():
             if param.value is None:
                 param.value = np.zeros(param.shape)
-        self.cvx.get_problem_data(self.settings.solver.value)
+        data, _, _ = self.cvx.get_problem_data(self.settings.solver.value)
+        if self.rows is not None:
+            from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
+
+            param_prog = data[cp.settings.PARAM_PROB]
+            self.rows.bind(param_prog.var_id_to_col, param_prog.x.size)
+            self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
 
     def update(
         self,
@@ -342,6 +403,38 @@ class Subproblem:
         if self.pw_ref is not None:
             self.pw_ref.value = w * ph_ref
 
+    def _solve_direct(self) -> None:
+        """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
+        hand the solution back to CVXPY (which sets the variables' values)."""
+        import clarabel
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+        data, chain, inverse_data = self.cvx.get_problem_data(
+            ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
+        dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
+        A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
+        P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
+        M_eq, b_eq, M_in, b_in = self.rows.assemble()
+        z = dims.zero
+        A_all = sp.vstack([M_eq, A[:z], M_in, A[z:]], format="csc")
+        b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
+        rest = [c for c in dims_to_solver_cones(dims)
+                if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
+        n_zero, n_nonneg = z + b_eq.size, dims.nonneg + b_in.size
+        cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
+            [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
+        try:
+            sol = clarabel.DefaultSolver(P, q, A_all, b_all, cones, self._clarabel_settings).solve()
+        except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)
+            raise cp.error.SolverError(str(err)) from err
+        # CVXPY's duals: its own rows only.
+        keep = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
+        ours = SimpleNamespace(
+            x=sol.x, z=np.asarray(sol.z)[keep], s=np.asarray(sol.s)[keep], status=sol.status,
+            obj_val=sol.obj_val, solve_time=sol.solve_time, iterations=sol.iterations,
+        )
+        self.cvx.unpack_results(ours, chain, inverse_data)
+
     def solve(self) -> SubproblemSolution:
         """Solve with the configured backend; never raises a solver error."""
         # No warm start by default: CVXPY would reuse the backend's solver
@@ -353,7 +446,10 @@ class Subproblem:
                 # CVXPY warns about inaccurate solutions; the status map below
                 # reports them (OPTIMAL_INACCURATE) in the log instead.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                self.cvx.solve(solver=self.settings.solver.value, **opts)
+                if self.rows is not None:
+                    self._solve_direct()
+                else:
+                    self.cvx.solve(solver=self.settings.solver.value, **opts)
             status = map_cvxpy_status(self.cvx.status)
             message = "" if status.usable else f"CVXPY status {self.cvx.status!r}"
         except cp.error.SolverError as err:

@@ -16,7 +16,7 @@ from ptr.structure import Columns, used_columns
 
 
 def _entries(solver: ptr.Solver) -> int:
-    return sum(p.size for p in solver.subproblem.cvx.parameters())
+    return solver.subproblem.parameter_entries
 
 
 def test_used_columns_counts_nonzero_and_non_finite() -> None:
