@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -67,10 +67,10 @@ def cases() -> dict:
     return out
 
 
-def run(problem, settings, constants, solver, options, repeats: int) -> dict:
+def run(problem, settings, constants, solver, options, repeats: int, direct: bool = True) -> dict:
     import ptr
 
-    st = dataclasses.replace(settings, solver=solver, solver_options=options, verbose=False)
+    st = dataclasses.replace(settings, solver=solver, solver_options=options, verbose=False, direct_rows=direct)
     s = ptr.Solver(problem, st)
     qp = bool(s.subproblem.cvx.is_qp())
     s.solve(constants=constants)
@@ -91,36 +91,38 @@ def run(problem, settings, constants, solver, options, repeats: int) -> dict:
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     import ptr
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cases", default=None, help="comma-separated labels (default: all)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/backends.json")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     all_cases = cases()
     labels = args.cases.split(",") if args.cases else list(all_cases)
-    variants = [("CLARABEL", {})]
+    # Clarabel twice: its rows assembled directly (the default, ptr.assembly) and all through CVXPY,
+    # as the other backends always are.
+    variants = [("CLARABEL", {}, True), ("CLARABEL", {}, False)]
     for name in ("OSQP", "SCS", "ECOS"):
-        variants.append((name, {}))
+        variants.append((name, {}, False))
         if name in TIGHT:
-            variants.append((name, TIGHT[name]))
+            variants.append((name, TIGHT[name], False))
     rows = []
     for label in labels:
         problem, settings, constants = all_cases[label]()
-        for name, options in variants:
+        for name, options, direct in variants:
             solver = ptr.ConvexSolver[name]
             if not solver.available():
                 continue
-            tag = name + (" tight" if options else "")
+            tag = name + (" tight" if options else "") + (" cvxpy" if name == "CLARABEL" and not direct else "")
             if name == "OSQP":
                 probe = ptr.Solver(problem, dataclasses.replace(settings, verbose=False))
                 if not probe.subproblem.cvx.is_qp():
                     rows.append({"case": label, "backend": tag, "status": "not a QP"})
                     continue
             try:
-                row = run(problem, settings, constants, solver, options, args.repeats)
+                row = run(problem, settings, constants, solver, options, args.repeats, direct)
             except Exception as err:  # a backend that cannot take the problem at all
                 row = {"status": f"error: {type(err).__name__}: {err}"[:80]}
             rows.append({"case": label, "backend": tag, **row})
@@ -141,7 +143,18 @@ def main() -> None:
               f"{r['inaccurate_subproblems']:5d}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "rows": rows}, indent=1))
-    print(f"wrote {args.out}")
+    cats = list(dict.fromkeys(r["case"] for r in rows))
+    tags = list(dict.fromkeys(r["backend"] for r in rows))
+
+    def col(key: str, tag: str) -> list:
+        by = {r["case"]: r.get(key) for r in rows if r["backend"] == tag and r.get("status") == "converged"}
+        return [by.get(c) for c in cats]
+
+    bar_chart(args.out.with_suffix(".png"), "PTR with each convex backend (converged runs only)", cats,
+              [("warm solve [s]", {t: col("warm_solve_s", t) for t in tags}, True),
+               ("ms per subproblem", {t: col("per_subproblem_ms", t) for t in tags}, True),
+               ("PTR iterations", {t: col("iterations", t) for t in tags}, True)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 from problems.monitoring.check import penetration_depth
 from problems.monitoring.generate import random_scenario
 from problems.monitoring.mission import UgvPlan, integrate_interval, plan_ugv
@@ -86,7 +86,18 @@ def main() -> None:
     print(summary(rows))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps(rows, indent=1))
-    print(f"wrote {args.out}")
+    names = list(dict.fromkeys(r["scenario"] for r in rows))
+
+    def col(key: str, mode: str) -> list:
+        by = {r["scenario"]: r[key] for r in rows if r["mode"] == mode}
+        return [by.get(n) for n in names]
+
+    modes = ("node-only", "continuous")
+    bar_chart(args.out.with_suffix(".png"), "UGV plans re-integrated between the nodes: node-only against continuous",
+              names, [("obstacle penetration [m]", {m: col("obstacle_penetration_m", m) for m in modes}, True),
+                      ("speed above v_max [m/s]", {m: col("speed_excess_mps", m) for m in modes}, True),
+                      ("T_f [s]", {m: col("T_f", m) for m in modes}, False)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 def summary(rows: list[dict]) -> str:

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -665,7 +665,16 @@ def main() -> None:
                   f"{1e3 * r['solve_s']:9.1f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1, default=str))
-    print(f"wrote {args.out}")
+    cats = [r["case"] for r in rows]
+    tools = (("PTR", "ptr"), ("CasADi + IPOPT", "ipopt"))
+    rel = {t: [r[k]["cost"] / min(r["ptr"]["cost"], r["ipopt"]["cost"]) - 1.0 if r[k]["cost"] else None
+               for r in rows] for t, k in tools}
+    bar_chart(args.out.with_suffix(".png"), "PTR vs CasADi + IPOPT on the same transcription (same run)", cats,
+              [("warm solve [s]", {t: [r[k]["solve_s"] for r in rows] for t, k in tools}, True),
+               ("iterations", {t: [r[k]["iterations"] for r in rows] for t, k in tools}, True),
+               ("cost above the better of the two", rel, False),
+               ("true defect (re-integrated)", {t: [r[k]["true_defect"] for r in rows] for t, k in tools}, True)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNNER = Path(__file__).resolve().parent / "openscvx_runner.py"
@@ -236,7 +236,18 @@ def main() -> None:
                       f"{hit['iteration']} iterations, {1e3 * hit['elapsed_s']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
-    print(f"wrote {args.out}")
+    tools = [("PTR", "ptr")] + ([("OpenSCvx 0.5.2", "openscvx")] if have_peer else [])
+    cats = [r["case"] for r in rows]
+
+    def col(key: str, tool: str) -> list:
+        return [r[tool].get(key) if tool in r else None for r in rows]
+
+    bar_chart(args.out.with_suffix(".png"), "PTR vs OpenSCvx 0.5.2 on its own examples (same machine, same run)",
+              cats, [("warm solve [s]", {t: col("warm_solve_s", k) for t, k in tools}, True),
+                     ("cold process [s]", {t: col("cold_process_s", k) for t, k in tools}, True),
+                     ("true defect (re-integrated)", {t: col("defect_multiple_shooting", k) for t, k in tools}, True),
+                     ("t_f reached", {t: col("t_final", k) for t, k in tools}, False)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

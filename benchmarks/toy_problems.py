@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 
 CASES = [
     # label, registered name, factory kwargs (as Python source for the cold run)
@@ -114,7 +114,18 @@ def main() -> None:
               f"{r['cold_process_s']:6.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps({"machine_cores": os.cpu_count(), "cases": rows}, indent=1))
-    print(f"wrote {args.out}")
+    cats = [r["problem"] + f" #{i}" for i, r in enumerate(rows, start=1)]
+    split = {name: [1e3 * r["warm_solve_s"] / r["iterations"] * r[f"share_{key}"] for r in rows]
+             for name, key in (("discretize", "discretize"), ("backend (Clarabel)", "backend"),
+                               ("CVXPY + assembly", "convex_solve"), ("other", "overhead"))}
+    split["CVXPY + assembly"] = [c - b for c, b in zip(split["CVXPY + assembly"], split["backend (Clarabel)"],
+                                                       strict=True)]
+    bar_chart(args.out.with_suffix(".png"), "PTR on the toy problems (cases in the order of the table)", cats,
+              [("warm solve [s]", {"warm": [r["warm_solve_s"] for r in rows],
+                                   "cold process": [r["cold_process_s"] for r in rows]}, True),
+               ("ms per iteration, by phase", split, True),
+               ("iterations", {"PTR": [r["iterations"] for r in rows]}, False)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

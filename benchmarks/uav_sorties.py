@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._results import write_results
+from benchmarks._results import bar_chart, write_results
 from problems.monitoring.launch import LaunchPlanner, hermite
 from problems.monitoring.reachable import recovery_law
 from problems.monitoring.recovery import RecoveryPlanner
@@ -221,7 +221,18 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps({"recovery": rec, "launch": lau, "launch_sweep": sweeps["line"],
                                "launch_sweeps_curved": {k: v for k, v in sweeps.items() if k != "line"}}, indent=1))
-    print(f"wrote {args.out}")
+    groups = {"recoveries": rec["sweep"]["rows"], **{f"launches, {t}": v["rows"] for t, v in sweeps.items()}}
+    cats = [g for g, rows in groups.items() if rows]
+
+    def stat(key: str, fn) -> list:
+        return [fn([r[key] for r in groups[g]]) for g in cats]
+
+    bar_chart(args.out.with_suffix(".png"), f"UAV sorties, {args.sweep} per group", cats,
+              [("solve [s]", {"median": stat("seconds", statistics.median), "max": stat("seconds", max)}, True),
+               ("PTR iterations", {"median": stat("iterations", statistics.median),
+                                   "max": stat("iterations", max)}, False),
+               ("optimized (else the backup)", {"count": stat("optimized", sum)}, False)])
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

@@ -93,7 +93,8 @@ def run_case(intervals: int, repeat: int, iterations: int, converge: bool) -> di
         "obstacles": len(scenario.obstacles),
         "variables": int(sum(v.size for v in cvx.variables())),
         "constraint_rows": int(sum(c.size for c in cvx.constraints)),
-        "parameter_entries": int(sum(p.size for p in cvx.parameters())),
+        "parameter_entries": solver.subproblem.parameter_entries,
+        "cvxpy_parameter_entries": int(sum(p.size for p in cvx.parameters())),
         "jit_s": solver.compile_times["jit"],
         "cvxpy_s": solver.compile_times["cvxpy"],
     }

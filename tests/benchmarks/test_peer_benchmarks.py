@@ -97,6 +97,28 @@ def test_convergence_plot_writes_a_png(tmp_path):
     assert path.stat().st_size > 1000
 
 
+def test_bar_chart_skips_missing_values_and_writes_a_png(tmp_path):
+    from benchmarks._results import bar_chart
+
+    path = tmp_path / "bars.png"
+    bar_chart(path, "t", ["a", "b"], [("s", {"x": [1.0, None], "y": [float("nan"), 2.0]}, True),
+                                      ("n", {"x": [3, 4]}, False)])
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_backends_benchmark_runs_clarabel_both_ways_and_writes_json_and_png(tmp_path):
+    """The direct rows and the all-CVXPY path, side by side, agree on the optimum."""
+    from benchmarks.backends import main
+
+    out = tmp_path / "backends.json"
+    main(["--cases", "min_energy_double_integrator", "--repeats", "1", "--out", str(out)])
+    rows = {r["backend"]: r for r in json.loads(out.read_text())["rows"]}
+    assert rows["CLARABEL"]["status"] == rows["CLARABEL cvxpy"]["status"] == "converged"
+    assert rows["CLARABEL"]["cost"] == pytest.approx(rows["CLARABEL cvxpy"]["cost"], rel=1e-9)
+    assert rows["CLARABEL"]["cost"] == pytest.approx(12.0, rel=1e-6)
+    assert out.with_suffix(".png").stat().st_size > 1000
+
+
 @pytest.mark.slow
 def test_ptr_solves_openscvx_dubins_car_to_the_straight_line():
     case = pp.dubins_car()
