@@ -92,7 +92,8 @@ def run_case(intervals: int, repeat: int, iterations: int, converge: bool) -> di
         "clusters": len(scenario.clusters),
         "obstacles": len(scenario.obstacles),
         "variables": int(sum(v.size for v in cvx.variables())),
-        "constraint_rows": int(sum(c.size for c in cvx.constraints)),
+        # The rows Clarabel sees: CVXPY's conic rows plus the direct rows (ptr.assembly).
+        "constraint_rows": conic_rows(solver),
         "parameter_entries": solver.subproblem.parameter_entries,
         "cvxpy_parameter_entries": int(sum(p.size for p in cvx.parameters())),
         "jit_s": solver.compile_times["jit"],
@@ -126,9 +127,16 @@ def run_case(intervals: int, repeat: int, iterations: int, converge: bool) -> di
     return row
 
 
-def fit_exponent(rows: list[dict[str, Any]]) -> float | None:
-    """Slope of log(ms per iteration) against log(N), least squares."""
-    pts = [(r["N"], r["ms_per_iteration"]) for r in rows if "ms_per_iteration" in r]
+def conic_rows(solver) -> int:
+    """Rows of the conic problem the backend solves."""
+    sub = solver.subproblem
+    data, _, _ = sub.cvx.get_problem_data(solver.settings.solver.value)
+    return int(data["A"].shape[0]) + (sub.rows.n_eq + sub.rows.n_ineq if sub.rows is not None else 0)
+
+
+def fit_exponent(rows: list[dict[str, Any]], key: str = "N") -> float | None:
+    """Slope of log(ms per iteration) against log(``key``: N, or the conic rows), least squares."""
+    pts = [(r[key], r["ms_per_iteration"]) for r in rows if "ms_per_iteration" in r]
     if len({n for n, _ in pts}) < 2:
         return None
     x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -153,7 +161,8 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         )
     exponent = fit_exponent(rows)
     if exponent is not None:
-        lines.append(f"time per iteration ~ N^{exponent:.2f} (least squares over all cases)")
+        lines.append(f"time per iteration ~ N^{exponent:.2f}, ~ rows^{fit_exponent(rows, 'constraint_rows'):.2f} "
+                     "(least squares over all cases)")
     return "\n".join(lines)
 
 
@@ -231,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         print(f"  {rows[-1]['case']}: {time.perf_counter() - t0:.0f} s", flush=True)
     print(format_table(rows))
-    payload = {"rows": rows, "exponent": fit_exponent(rows), "iterations_timed": args.iterations}
+    payload = {"rows": rows, "exponent": fit_exponent(rows), "exponent_rows": fit_exponent(rows, "constraint_rows"),
+               "iterations_timed": args.iterations}
     write_results(args.out, json.dumps(payload, indent=1))
     plot(rows, args.out.with_suffix(".png"))
     print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
