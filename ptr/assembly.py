@@ -68,6 +68,18 @@ def fortran_index(shape: tuple[int, ...], row: np.ndarray, col: np.ndarray | int
     return np.asarray(row, int) + np.asarray(col, int) * shape[0]
 
 
+@dataclass
+class _Part:
+    """The equality or the inequality rows, bound: the CSC pattern, the order
+    of its entries among the values, the values (unit signs filled once) and
+    where each block's coefficients go in them."""
+
+    matrix: sp.csc_array
+    order: np.ndarray
+    values: np.ndarray
+    slots: list[tuple[RowBlock, int]]  # (block, first value index of its coefficients)
+
+
 class DirectRows:
     """The blocks of rows kept out of the CVXPY problem, bound to its column layout."""
 
@@ -75,7 +87,7 @@ class DirectRows:
         self.blocks = blocks
         self.n_eq = sum(b.rows for b in blocks if b.equality)
         self.n_ineq = sum(b.rows for b in blocks if not b.equality)
-        self._bound = False
+        self._parts: dict[bool, _Part] = {}
 
     @property
     def parameter_entries(self) -> int:
@@ -83,42 +95,36 @@ class DirectRows:
 
     def bind(self, var_id_to_col: dict[int, int], n_cols: int) -> None:
         """Fix the sparsity pattern against CVXPY's variable columns (once, at compile)."""
-        for part, equality in (("eq", True), ("ineq", False)):
-            rows_l, cols_l, tags = [], [], []
-            row0 = 0
-            n_values = 0
-            for b in self.blocks:
-                if b.equality is not equality:
-                    continue
+        for equality in (True, False):
+            rows_l, cols_l, vals_l, slots = [], [], [], []
+            row0 = n_values = 0
+            for b in (b for b in self.blocks if b.equality is equality):
                 R = b.rows
                 starts = np.array([self._column(var_id_to_col, v, b.name) for v in b.ref_vars], int)
                 cols = starts[b.ref_slot] + b.ref_flat
                 rows_l.append(np.repeat(np.arange(R), cols.shape[1]) + row0)
                 cols_l.append(cols.ravel())
-                tags.append(np.arange(cols.size) + n_values)
+                vals_l.append(np.zeros(cols.size))
+                slots.append((b, n_values))
                 n_values += cols.size
-                for var, flat, _sign in b.units:
+                for var, flat, sign in b.units:
                     rows_l.append(np.arange(R) + row0)
                     cols_l.append(self._column(var_id_to_col, var, b.name) + np.asarray(flat, int))
-                    tags.append(np.arange(R) + n_values)
+                    vals_l.append(np.full(R, float(sign)))
                     n_values += R
                 row0 += R
             rows = np.concatenate(rows_l) if rows_l else np.zeros(0, int)
             cols = np.concatenate(cols_l) if cols_l else np.zeros(0, int)
-            tag = np.concatenate(tags) if tags else np.zeros(0, int)
             if cols.size and (cols.min() < 0 or cols.max() >= n_cols):
                 raise RuntimeError("direct rows: a variable column lies outside CVXPY's variable vector")
             # Build once with the value slot (1-based) as data to learn CSC's
             # order of the entries; each assembly then only permutes values.
-            pattern = sp.csc_array((tag + 1.0, (rows, cols)), shape=(row0, n_cols))
+            pattern = sp.csc_array((np.arange(1.0, n_values + 1), (rows, cols)), shape=(row0, n_cols))
             pattern.sum_duplicates()
-            if pattern.nnz != tag.size:
+            if pattern.nnz != n_values:
                 raise RuntimeError("direct rows: two terms of one row name the same variable entry")
-            order = pattern.data.astype(np.int64) - 1
-            setattr(self, f"_{part}_matrix", pattern)
-            setattr(self, f"_{part}_order", order)
-            setattr(self, f"_{part}_values", np.empty(tag.size))
-        self._bound = True
+            values = np.concatenate(vals_l) if vals_l else np.zeros(0)
+            self._parts[equality] = _Part(pattern, pattern.data.astype(np.int64) - 1, values, slots)
 
     @staticmethod
     def _column(var_id_to_col: dict[int, int], var: cp.Variable, block: str) -> int:
@@ -131,23 +137,13 @@ class DirectRows:
 
     def assemble(self) -> tuple[sp.csc_array, np.ndarray, sp.csc_array, np.ndarray]:
         """``(M_eq, b_eq, M_ineq, b_ineq)`` in Clarabel's form ``M z + s = b``."""
-        assert self._bound, "bind() first"
-        out = []
-        for part, equality in (("eq", True), ("ineq", False)):
-            values = getattr(self, f"_{part}_values")
-            offsets = []
-            i = 0
-            for b in self.blocks:
-                if b.equality is not equality:
-                    continue
-                C = np.asarray(b.coeff.value, float).ravel()
-                values[i:i + C.size] = C
-                i += C.size
-                for _var, _flat, sign in b.units:
-                    values[i:i + b.rows] = sign
-                    i += b.rows
-                offsets.append(-np.asarray(b.offset.value, float).ravel())
-            M = getattr(self, f"_{part}_matrix")
-            M.data = values[getattr(self, f"_{part}_order")]
-            out += [M, np.concatenate(offsets) if offsets else np.zeros(0)]
+        assert self._parts, "bind() first"
+        out: list = []
+        for equality in (True, False):
+            part = self._parts[equality]
+            for b, start in part.slots:
+                part.values[start:start + b.coeff.size] = np.asarray(b.coeff.value, float).ravel()
+            part.matrix.data = part.values[part.order]
+            offsets = [-np.asarray(b.offset.value, float).ravel() for b, _ in part.slots]
+            out += [part.matrix, np.concatenate(offsets) if offsets else np.zeros(0)]
         return out[0], out[1], out[2], out[3]

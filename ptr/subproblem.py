@@ -12,10 +12,14 @@ In scaled variables ``z_hat`` (see :mod:`ptr.scaling`) and about a reference
                 H z_hat + h_offset  = zeta_eq
                 bounds, boundary values, time mesh, plugin's convex constraints.
 
-Every product of a parameter with a variable is a single elementwise
-``multiply`` of a parameter matrix with a row-gathered variable matrix, so the
-whole problem is vectorized (no per-node Python loop) and compiles fast.
-Only parameter values change between iterations and between solves.
+With Clarabel (``Settings.direct_rows``, the default) the rows of eq. 23 and
+of the linearized constraints are not CVXPY parameters: they are kept as
+:class:`ptr.assembly.RowBlock` and stacked onto CVXPY's conic data at each
+solve (:mod:`ptr.assembly` says why). Otherwise every product of a parameter
+with a variable is a single elementwise ``multiply`` of a parameter matrix
+with a row-gathered variable matrix, so the whole problem is vectorized (no
+per-node Python loop). Either way only values change between iterations and
+between solves.
 """
 
 from __future__ import annotations
