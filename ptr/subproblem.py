@@ -349,7 +349,10 @@ class Subproblem:
 
             param_prog = data[cp.settings.PARAM_PROB]
             self.rows.bind(param_prog.var_id_to_col, param_prog.x.size)
-            self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
+            try:
+                self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
+            except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
+                raise ValueError(f"Settings.solver_options: {err}") from None
 
     def update(
         self,

@@ -89,6 +89,14 @@ def test_other_backends_take_the_cvxpy_path() -> None:
     assert "dyn_coeff" in names
 
 
+def test_an_unknown_clarabel_option_is_named_when_the_solver_is_built() -> None:
+    settings = ptr.Settings(solver_options={"max_iter": 50, "no_such_option": 1}, verbose=False)
+    with pytest.raises(ValueError, match=r"Settings\.solver_options: .*'no_such_option'"):
+        ptr.Solver(unicycle_obstacles.make(), settings)
+    solver = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(settings, solver_options={"max_iter": 50}))
+    assert solver.subproblem._clarabel_settings.max_iter == 50
+
+
 def test_a_backend_error_is_a_failed_subproblem_not_an_exception(monkeypatch) -> None:
     import clarabel
 
