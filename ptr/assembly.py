@@ -40,11 +40,10 @@ class Values:
 
 @dataclass
 class RowBlock:
-    """One block of rows: ``coeff[R, a]`` times the variable entries
-    ``refs[R, a]``, plus fixed unit terms, plus ``offset[R]``.
-
-    Variable entries are ``(variable, flat index in column-major order)``, the
-    way CVXPY lays a variable out in its solution vector.
+    """One block of rows: ``coeff[R, a]`` times the variable entries named by
+    ``ref_slot[R, a]`` (which of ``ref_vars``) and ``ref_flat[R, a]`` (the flat,
+    column-major index into it, the way CVXPY lays a variable out in its
+    solution vector), plus the fixed unit terms ``units``, plus ``offset[R]``.
     """
 
     name: str
