@@ -110,6 +110,10 @@ Where the spec leaves a reading open, this checker reads it so:
   tested separately against the integral of (5).
 * The guarantee is skipped when ``P_c`` is not positive definite or ``A + B K``
   is not Hurwitz (both already violations of ``reachable_set``).
+* A number this checker computes that is not finite (an integration that
+  fails, an overflow) violates the check that uses it: every comparison
+  fails on a NaN, and reductions keep it (``np.maximum``, never Python's
+  ``max(0.0, nan) == 0.0``).
 
 Targets, clusters, obstacles, nodes, sorties and UAVs are numbered from 0, as in
 the files. :func:`main_check` is the command-line entry (exit 0, 1 or 2).
@@ -455,7 +459,7 @@ def penetration_depth(obstacle: Obstacle, p: np.ndarray) -> np.ndarray:
     e0, e1 = (float(a) for a in obstacle.semi_axes)
     if e0 < e1:
         y0, y1, e0, e1 = y1, y0, e1, e0
-    depth = np.zeros(np.shape(y0))
+    depth = np.where(np.isfinite(y0) & np.isfinite(y1), 0.0, np.nan)  # a non-finite point is never "outside"
     inside = (y0 / e0) ** 2 + (y1 / e1) ** 2 < 1.0
     if not np.any(inside):
         return depth
@@ -498,7 +502,7 @@ def _least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
             else:
                 hi = mid
         w = step(hi)
-    return max(f0 + float(w @ H @ w + 2 * w @ q), 0.0)
+    return float(np.maximum(f0 + float(w @ H @ w + 2 * w @ q), 0.0))  # np.maximum keeps a NaN
 
 
 def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
@@ -560,7 +564,8 @@ def fly_leg(t: np.ndarray, x0: np.ndarray, U: np.ndarray, c1: float, c2: float) 
     ``t[M]``, flown open loop from ``x0``, and the energy (5) ``E' = c2 |v|^2 +
     c1 |a|^2`` spent: states ``[M, 4]`` and energy ``[M]`` at the times ``t``.
     The integration restarts at every time point (where the input has a kink)
-    from its own state, never from the plan's."""
+    from its own state, never from the plan's. Where it fails, the states and
+    energies from there on are NaN."""
     X = np.empty((t.size, 4))
     E = np.zeros(t.size)
     X[0] = x0
@@ -577,6 +582,9 @@ def fly_leg(t: np.ndarray, x0: np.ndarray, U: np.ndarray, c1: float, c2: float) 
             return np.concatenate([dx, [c2 * (y[2] ** 2 + y[3] ** 2) + c1 * (a[0] ** 2 + a[1] ** 2)]])
 
         sol = solve_ivp(rhs, (t0, t1), z, method="DOP853", rtol=RTOL, atol=ATOL)
+        if not sol.success:  # never the state where it stopped: NaN from here on, which every check rejects
+            X[k + 1 :], E[k + 1 :] = np.nan, np.nan
+            break
         z = sol.y[:, -1]
         X[k + 1], E[k + 1] = z[:4], z[4]
     return X, E
@@ -595,8 +603,15 @@ def _interval_defects(t: np.ndarray, X: np.ndarray, U: np.ndarray) -> tuple[np.n
 # --------------------------------------------------------------------------------------------------- checks
 
 
+def _exceeds(value: float, limit: float) -> bool:
+    """``value > limit``, and True for a NaN: a number this checker computed
+    that is not finite is a violation, never a pass."""
+    return not value <= limit
+
+
 def _rel_exceeds(value: float, bound: float, rel: float) -> bool:
-    return value > bound + rel * abs(bound)
+    """``value`` above ``bound`` by more than ``rel`` of it (a NaN exceeds every bound)."""
+    return _exceeds(value, bound + rel * abs(bound))
 
 
 def _excess(value: float, bound: float, rel: float = BOUND_REL) -> str:
@@ -640,8 +655,8 @@ def _check_reachable_set(rs: _ReachableSet, scenario: Scenario, report: CheckRep
     P_e = (rs.P_e + rs.P_e.T) / 2
     for name, P in (("P_c", rs.P_c), ("P_e", rs.P_e)):
         report.count(item)
-        asym = float(np.linalg.norm(P - P.T) / max(np.linalg.norm(P), 1e-300))
-        if asym > REACHABLE_REL:
+        asym = float(np.linalg.norm(P - P.T) / np.maximum(np.linalg.norm(P), 1e-300))
+        if _exceeds(asym, REACHABLE_REL):
             report.fail(item, where, f"{name} is not symmetric (relative asymmetry {asym:.3g} > {REACHABLE_REL:g})")
     report.count(item)
     eig_c = np.linalg.eigvalsh(P_c)
@@ -662,7 +677,7 @@ def _check_reachable_set(rs: _ReachableSet, scenario: Scenario, report: CheckRep
         report.count(item)
         M = A_cl.T @ P_c + P_c @ A_cl + uav.alpha * P_c
         rate = float(eigh((M + M.T) / 2, P_c, eigvals_only=True).max())
-        if rate > REACHABLE_REL * uav.alpha:
+        if _exceeds(rate, REACHABLE_REL * uav.alpha):
             report.fail(
                 item, where,
                 f"V_c does not decay at rate alpha = {uav.alpha:g} (11): A_cl' P_c + P_c A_cl + alpha P_c has "
@@ -697,9 +712,9 @@ def _check_reachable_set(rs: _ReachableSet, scenario: Scenario, report: CheckRep
             err = float(np.abs(dev).max())
             measure = "relative (generalized eigenvalues of P_e - P_e* against P_e*)"
         except np.linalg.LinAlgError:  # P_e* only semidefinite: compare in norm
-            err = float(np.linalg.norm(P_e - P_star) / max(np.linalg.norm(P_star), 1e-300))
+            err = float(np.linalg.norm(P_e - P_star) / np.maximum(np.linalg.norm(P_star), 1e-300))
             measure = "relative in norm"
-        if err > REACHABLE_REL:
+        if _exceeds(err, REACHABLE_REL):
             report.fail(
                 item, where,
                 f"P_e does not solve P_e A_cl + A_cl' P_e = -(Q_e + K' R_e K) (13): it differs from the solution by "
@@ -790,8 +805,8 @@ def _check_ugv(ugv: _UgvPlan, scenario: Scenario, samples: int, report: CheckRep
         for o, ob in enumerate(scenario.obstacles):
             report.count("ugv.path_obstacles")
             depth = penetration_depth(ob, states[:, :2])
-            i = int(np.argmax(depth))
-            if depth[i] > OBSTACLE_SLACK:
+            i = int(np.argmax(depth))  # the first NaN, if any
+            if _exceeds(depth[i], OBSTACLE_SLACK):
                 report.fail(
                     "ugv.path_obstacles", f"obstacle {o}",
                     f"between nodes {k}-{k + 1}, the path goes {depth[i]:.3g} m inside (slack {OBSTACLE_SLACK:g} m), "
@@ -799,8 +814,8 @@ def _check_ugv(ugv: _UgvPlan, scenario: Scenario, samples: int, report: CheckRep
                 )
         report.count("ugv.path_speed")
         v = states[:, 3]
-        hi, lo = int(np.argmax(v)), int(np.argmin(v))
-        if v[hi] > v_max + PATH_SPEED_SLACK:
+        hi, lo = int(np.argmax(v)), int(np.argmin(v))  # the first NaN, if any: reported as a speed excess
+        if _exceeds(v[hi], v_max + PATH_SPEED_SLACK):
             report.fail(
                 "ugv.path_speed", f"nodes {k}-{k + 1}",
                 f"speed reaches {v[hi]:.4g} m/s at t = {times[hi]:.2f} s > v_max = {v_max:g} "
@@ -820,11 +835,11 @@ def _state_mismatch(x: np.ndarray, ref: np.ndarray) -> str:
     dth = abs(float(_wrap(x[2] - ref[2])))
     dv = abs(float(x[3] - ref[3]))
     parts = []
-    if dp > UGV_POSITION_TOL:
+    if _exceeds(dp, UGV_POSITION_TOL):
         parts.append(f"position off by {dp:.3g} m (> {UGV_POSITION_TOL:g} m)")
-    if dth > UGV_HEADING_TOL:
+    if _exceeds(dth, UGV_HEADING_TOL):
         parts.append(f"heading off by {dth:.3g} rad (> {UGV_HEADING_TOL:g} rad)")
-    if dv > UGV_SPEED_TOL:
+    if _exceeds(dv, UGV_SPEED_TOL):
         parts.append(f"speed off by {dv:.3g} m/s (> {UGV_SPEED_TOL:g} m/s)")
     return ", ".join(parts)
 
@@ -1075,9 +1090,9 @@ def _check_sortie_timing(
 def _offsets(dp: float, p_tol: float, dv: float, v_tol: float) -> str:
     """'' when both offsets are within their tolerances, else the failing ones with their numbers."""
     parts = []
-    if dp > p_tol:
+    if _exceeds(dp, p_tol):
         parts.append(f"position off by {dp:.3g} m (> {p_tol:g} m)")
-    if dv > v_tol:
+    if _exceeds(dv, v_tol):
         parts.append(f"velocity off by {dv:.3g} m/s (> {v_tol:g} m/s)")
     return ", ".join(parts)
 
@@ -1148,20 +1163,23 @@ def _check_leg_flight(leg: _Leg, where: str, scenario: Scenario, report: CheckRe
         report.count("sorties.dynamics", 2)
         ep = np.linalg.norm(X[:, :2] - leg.X[:, :2], axis=1)
         ev = np.linalg.norm(X[:, 2:] - leg.X[:, 2:], axis=1)
-        if ep.max() > UAV_POSITION_TOL or ev.max() > UAV_VELOCITY_TOL:
-            i = int(np.argmax((ep > UAV_POSITION_TOL) | (ev > UAV_VELOCITY_TOL)))
+        missed = ~((ep <= UAV_POSITION_TOL) & (ev <= UAV_VELOCITY_TOL))  # a NaN (failed integration) misses
+        if missed.any():
+            i = int(np.argmax(missed))
             dp, dv = _interval_defects(leg.t, leg.X, leg.U)
+            failed = "" if np.isfinite(ep[i] + ev[i]) else " ((3) could not be integrated that far)"
             report.fail(
                 "sorties.dynamics", where,
                 f"flying the held inputs from the first point misses point {i} (t = {leg.t[i]:.2f} s) by "
-                f"{ep[i]:.3g} m and {ev[i]:.3g} m/s (tolerance {UAV_POSITION_TOL:g} m, {UAV_VELOCITY_TOL:g} m/s); "
+                f"{ep[i]:.3g} m and {ev[i]:.3g} m/s{failed} (tolerance {UAV_POSITION_TOL:g} m, "
+                f"{UAV_VELOCITY_TOL:g} m/s); "
                 f"worst {ep.max():.3g} m, {ev.max():.3g} m/s over the leg; interval by interval (each from its own "
                 f"point) the largest defect is {dp.max():.3g} m, {dv.max():.3g} m/s",
             )
         report.count("sorties.energy")
         spent = float(E[-1])
-        tol = max(ENERGY_REL * max(abs(spent), abs(leg.energy)), ENERGY_ABS)
-        if abs(leg.energy - spent) > tol:
+        tol = float(np.maximum(ENERGY_REL * np.maximum(abs(spent), abs(leg.energy)), ENERGY_ABS))  # keeps a NaN
+        if _exceeds(abs(leg.energy - spent), tol):
             report.fail("sorties.energy", where,
                         f"declared energy {leg.energy:.6g}, but the rate (5) integrates to {spent:.6g} along the "
                         f"flight (tolerance {tol:.3g})")

@@ -12,6 +12,7 @@ import copy
 import json
 import math
 import re
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -507,6 +508,96 @@ def test_the_leg_integration_reproduces_a_cubic_and_its_energy() -> None:
     flown, energy = fly_leg(t, X[0], U, c1=0.2, c2=1.0)
     np.testing.assert_allclose(flown, X, atol=1e-6)
     assert energy[-1] == pytest.approx(leg["energy"], rel=1e-9)
+
+
+# --------------------------------------------------------------------------------------------------- non-finite numbers
+
+
+def _nan_end_of_interval(real: Callable) -> Callable:
+    return lambda self, k: np.full(4, np.nan) if k == 3 else real(self, k)
+
+
+def _nan_samples(real: Callable) -> Callable:
+    def samples(self, k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        times, states = real(self, k, n)
+        if k == 8:  # inside the window K1..K2
+            states = states.copy()
+            states[len(times) // 2] = np.nan
+        return times, states
+
+    return samples
+
+
+def _nan_state(real: Callable) -> Callable:
+    return lambda self, time: np.full(4, np.nan)
+
+
+NAN_TARGETS = [f"target {j} (cluster 0)" for j in (0, 1)]
+#: A method of the checker's own UGV integration -> its NaN-returning wrapper, and the violations it must cause.
+NONFINITE = {
+    "end_of_interval": (_nan_end_of_interval, {("ugv.dynamics", "node 4")}),
+    "interval_samples": (_nan_samples, {("ugv.path_obstacles", "obstacle 0"), ("ugv.path_speed", "nodes 8-9"),
+                                         *(("windows.path", w) for w in NAN_TARGETS)}),
+    "state": (_nan_state, {*(("sorties.launch", w) for w in NAN_TARGETS),
+                           *(("sorties.recovery", w) for w in NAN_TARGETS)}),
+}
+
+
+@pytest.mark.parametrize("method", list(NONFINITE))
+def test_a_nan_from_the_checkers_own_ugv_integration_is_a_violation_never_a_pass(
+    method: str, plan: dict, scenario: Scenario, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Review P8: ``nan > tol`` is False, so a comparison written that way
+    passes a NaN. The valid plan, with numbers of the checker's own UGV
+    integration replaced by NaN (as a diverging or overflowing integration
+    gives): exactly the checks that use them fail, with the NaN in the message."""
+    import problems.monitoring.check as check
+
+    wrapper, expected = NONFINITE[method]
+    monkeypatch.setattr(check.UgvTrajectory, method, wrapper(getattr(check.UgvTrajectory, method)))
+    report = check_plan(scenario, plan)
+    assert {(v.item, v.where) for v in report.violations} == expected, format_report(report)
+    assert all("nan" in v.message for v in report.violations), format_report(report)
+
+
+def test_a_nan_flight_of_a_leg_fails_its_dynamics_and_energy(plan: dict, scenario: Scenario,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    import problems.monitoring.check as check
+
+    def diverging(t, x0, U, c1, c2):  # the leg's flight, NaN from its 6th point on
+        X, E = fly_leg(t, x0, U, c1, c2)
+        X[5:], E[5:] = np.nan, np.nan
+        return X, E
+
+    monkeypatch.setattr(check, "fly_leg", diverging)
+    report = check_plan(scenario, plan)
+    legs = {f"{w} {leg}" for w in NAN_TARGETS for leg in ("launch", "recovery")}
+    assert {(v.item, v.where) for v in report.violations} == {
+        (item, leg) for item in ("sorties.dynamics", "sorties.energy") for leg in legs}, format_report(report)
+    dynamics = [v.message for v in report.violations if v.item == "sorties.dynamics"]
+    assert all("misses point 5" in m and "could not be integrated that far" in m for m in dynamics), dynamics
+
+
+def test_a_leg_that_cannot_be_integrated_flies_nan_not_the_state_where_it_stopped() -> None:
+    """Inputs of 1e300 m/s^2 from rest: DOP853 gives up in the first interval.
+    The flight is NaN from there on; it used to be the state where the
+    integrator stopped (at rest, no energy spent), which a plan at rest matches."""
+    t = np.linspace(0.0, 100.0, 5)
+    U = np.zeros((5, 2))
+    U[1:, 0] = 1e300
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        X, E = fly_leg(t, np.zeros(4), U, c1=0.2, c2=1.0)
+    assert np.all(X[0] == 0.0) and E[0] == 0.0
+    assert np.all(np.isnan(X[1:])) and np.all(np.isnan(E[1:]))
+
+
+def test_a_nan_point_has_no_penetration_depth_of_zero() -> None:
+    ob = Obstacle(center=np.array([0.0, 0.0]), semi_axes=np.array([100.0, 50.0]), angle=0.0)
+    with np.errstate(invalid="ignore"):  # 0 * inf in the rotation
+        depth = penetration_depth(ob, np.array([[np.nan, 0.0], [0.0, np.inf], [500.0, 0.0], [0.0, 10.0]]))
+    assert np.isnan(depth[0]) and np.isnan(depth[1])
+    assert depth[2] == 0.0 and depth[3] == pytest.approx(40.0)
 
 
 # --------------------------------------------------------------------------------------------------- main_check
