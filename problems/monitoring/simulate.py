@@ -58,7 +58,7 @@ is found by root-finding on their (monotone) sum. For the same reason the
 launch, the station keeping and the return from ``t_e`` are flown once per
 sortie and shared by every run; only the early returns are flown per run.
 
-Checks, per run and per sortie (:class:`Failure` items):
+Checks, per run and per sortie (:class:`Failure` items; a number that is not finite fails its check):
 
 ``launch``
     At ``t_b`` the UAV is on its target at rest: 0.5 m and 0.05 m/s (the plan
@@ -352,8 +352,9 @@ class SimulationReport:
                 target=first.target, uav=first.uav, gamma=first.gamma, planned=first.planned_monitoring,
                 mean=float(m.mean()), min=float(m.min()), max=float(m.max()),
                 early=sum(o.early for o in group), runs=len(group), modes=modes,
-                worst_vc=max(o.V_c for o in group),
-                min_energy_margin=min(self.energy_max - o.energy_total for o in group),
+                # np.max / np.min keep a NaN (Python's max and min drop one that is not first).
+                worst_vc=float(np.max([o.V_c for o in group])),
+                min_energy_margin=float(np.min([self.energy_max - o.energy_total for o in group])),
                 failures=sum(len(o.failures) for o in group),
             ))
         return out
@@ -667,7 +668,7 @@ def _least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if np.linalg.norm(step(mid)) > radius else (lo, mid)
         w = step(hi)
-    return max(f0 + float(w @ H @ w + 2 * w @ q), 0.0)
+    return float(np.maximum(f0 + float(w @ H @ w + 2 * w @ q), 0.0))  # np.maximum keeps a NaN
 
 
 @dataclass(frozen=True)
@@ -804,7 +805,7 @@ def _execute(
         ret = _join([hover, prep.planned_return])
     E_return = float(ret.E[-1])
 
-    # Checks.
+    # Checks (each written so that a NaN fails it).
     failures = []
 
     def fail(item: str, message: str) -> None:
@@ -812,29 +813,29 @@ def _execute(
 
     x_b = prep.launch.X[-1]
     miss = (float(np.linalg.norm(x_b[:2] - s.p_m)), float(np.linalg.norm(x_b[2:])))
-    if miss[0] > ARRIVAL_POSITION_TOL or miss[1] > ARRIVAL_VELOCITY_TOL:
+    if not (miss[0] <= ARRIVAL_POSITION_TOL and miss[1] <= ARRIVAL_VELOCITY_TOL):
         fail("launch", f"at t_b = {s.t_b:.2f} s the UAV is {miss[0]:.3g} m and {miss[1]:.3g} m/s off (p_m, 0) "
              f"(tolerance {ARRIVAL_POSITION_TOL:g} m, {ARRIVAL_VELOCITY_TOL:g} m/s)")
     x_r = ret.X[-1]
     dx = x_r - np.concatenate([prep.p_r, [0.0, 0.0]])
     vc = _least_vc_in_disk(plan.P_c, dx, RENDEZVOUS_SLACK)
     eps = uav.epsilon
-    if vc > eps * (1 + BOUND_REL):
+    if not vc <= eps * (1 + BOUND_REL):
         fail("recovery", f"not recovered ({mode.value}, left at {t_d:.1f} s): V_c(x_a(t_r) - (p_g(t_r), 0)) = "
              f"{float(dx @ plan.P_c @ dx):.4g} ({vc:.4g} at best within {RENDEZVOUS_SLACK:g} m) > epsilon = {eps:g}; "
              f"at t_r = {s.t_r:.1f} s the UAV is {float(np.linalg.norm(dx[:2])):.3g} m from the UGV")
     E_total = E_launch + E_station + E_monitoring + E_return
-    if E_total > uav.energy_max + ENERGY_TOL:
+    if not E_total <= uav.energy_max + ENERGY_TOL:
         fail("energy", f"spent {E_total:.1f} > E_max = {uav.energy_max:g} (launch {E_launch:.1f}, monitoring "
              f"{E_monitoring:.1f} + {E_station:.2g} station keeping, return {E_return:.1f} by {mode.value}, "
              f"gamma {s.gamma:.1f})")
     flight = _join([prep.launch, monitor_part, ret])
     speed = np.linalg.norm(flight.X[:, 2:], axis=1)
     accel = np.linalg.norm(flight.U, axis=1)
-    i, m = int(np.argmax(speed)), int(np.argmax(accel))
-    if speed[i] > uav.v_max * (1 + BOUND_REL):
+    i, m = int(np.argmax(speed)), int(np.argmax(accel))  # the first NaN, if any
+    if not speed[i] <= uav.v_max * (1 + BOUND_REL):
         fail("envelope", f"|v| = {speed[i]:.6g} m/s > v_max = {uav.v_max:g} at t = {flight.t[i]:.1f} s (4)")
-    if accel[m] > uav.a_max * (1 + BOUND_REL):
+    if not accel[m] <= uav.a_max * (1 + BOUND_REL):
         fail("envelope", f"|a| = {accel[m]:.6g} m/s^2 > a_max = {uav.a_max:g} at t = {flight.t[m]:.1f} s (4)")
     # Arrival: the first sample of the return with V_c <= epsilon toward the rendezvous point.
     dxr = ret.X - np.concatenate([prep.p_r, [0.0, 0.0]])

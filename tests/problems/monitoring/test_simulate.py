@@ -12,6 +12,7 @@ and the failures are counted; the same seed gives the same report."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import re
 
@@ -160,6 +161,41 @@ def test_ugv_leaving_the_rendezvous_set_fails(scenario: Scenario, plan: dict) ->
     late = simulate_plan(scenario, broken, runs=2, seed=3, model=LOW)
     assert late.counts()["recovery"] == 2 * 2
     assert all(o.V_c > 1e3 * scenario.uav.epsilon for o in late.outcomes)
+
+
+# --------------------------------------------------------------------------------------------------- non-finite numbers
+
+
+def test_a_nan_rendezvous_point_fails_the_recovery_check(scenario: Scenario, plan: dict,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """Review P8: the UGV's integration gives NaN at t_r (as a diverging one
+    would), so V_c at t_r is NaN. Every sortie's recovery check must fail;
+    written ``vc > epsilon`` it passed (a NaN compares False)."""
+    import problems.monitoring.simulate as simulate
+
+    class NanAtRendezvous(simulate.UgvTrajectory):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            interval = self.solutions[K2 - 1]  # the one ending at t_r = t[K2]
+            real = interval.sol
+            interval.sol = lambda t: np.full(4, np.nan) if t == self.t[K2] else real(t)
+
+    monkeypatch.setattr(simulate, "UgvTrajectory", NanAtRendezvous)
+    report = simulate_plan(scenario, plan, runs=2, seed=1, model=LOW)  # everybody flies the planned leg at t_e
+    assert report.counts() == {"launch": 0, "recovery": 2 * 2, "energy": 0, "envelope": 0}, format_simulation(report)
+    assert all(np.isnan(o.V_c) and o.arrival is None for o in report.outcomes)
+    assert all("nan" in f.message for f in report.failures)
+
+
+def test_the_per_target_summary_keeps_a_nan(high: SimulationReport) -> None:
+    """The worst V_c and the least energy margin over runs: Python's max and
+    min drop a NaN that is not the first item."""
+    first, second, third = [o for o in high.outcomes if o.sortie == 0][:3]
+    spoiled = dataclasses.replace(second, V_c=float("nan"), energy_return=float("nan"))
+    (summary,) = dataclasses.replace(high, outcomes=[first, spoiled, third]).targets()
+    assert np.isnan(summary.worst_vc) and np.isnan(summary.min_energy_margin)
+    (clean,) = dataclasses.replace(high, outcomes=[first, second, third]).targets()
+    assert clean.worst_vc == max(first.V_c, second.V_c, third.V_c)
 
 
 # --------------------------------------------------------------------------------------------------- determinism
