@@ -671,7 +671,7 @@ class LaunchPlanner:
 
         def misses(traj: UavTrajectory, tolerances: dict[str, float]) -> dict[str, float]:
             worst = launch_violations(uav, traj, (track_t, track_p, track_v), p_m, float(t_lo), float(t_hi), budget)
-            return {k: v for k, v in worst.items() if k in tolerances and v > tolerances[k]}
+            return {k: v for k, v in worst.items() if k in tolerances and not v <= tolerances[k]}  # NaN misses
 
         if f.feasible and misses(backup, BACKUP_ACCEPT):
             f = dataclasses.replace(f, feasible=False)  # the dense re-check disagrees: not certified

@@ -243,7 +243,10 @@ class RecoveryPlanner:
             return _replace_message(fallback, message, result.iterations)
         T = result.tf
         energy = float(result.X[-1, 4])
-        if T > law.T_rec * (1 + 1e-9) or energy > e_lin * (1 + 1e-9) + 1e-9:
+        if not all(np.all(np.isfinite(a)) for a in (result.t, result.X, result.U)):
+            return _replace_message(fallback, "PTR converged to non-finite values: using the linear law (27)",
+                                    result.iterations)
+        if not (T <= law.T_rec * (1 + 1e-9) and energy <= e_lin * (1 + 1e-9) + 1e-9):
             return _replace_message(fallback, "the optimized recovery was not better than (27): using (27)",
                                     result.iterations)
         t = t_r - T + result.t

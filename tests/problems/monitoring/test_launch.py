@@ -201,6 +201,25 @@ def test_backup_is_used_when_ptr_does_not_converge_and_meets_every_constraint(
     assert best.optimized and best.t_b <= plan.t_b <= best.t_b + 2.0
 
 
+def test_a_converged_solution_with_a_nan_is_not_certified(uav, planner, monkeypatch) -> None:
+    """Review P8: PTR says converged, but one input of its solution is NaN.
+    The certification must reject it (a NaN misses every tolerance; written
+    ``v > tol`` it passed) and the plan flies the certified backup."""
+    real = planner.solver.solve
+
+    def nan_input(*args, **kwargs):
+        result = real(*args, **kwargs)
+        U = np.array(result.U)
+        U[5] = np.nan
+        return dataclasses.replace(result, U=U)
+
+    monkeypatch.setattr(planner.solver, "solve", nan_input)
+    plan = planner.plan(P_M, TRACK_T, TRACK_P, TRACK_V, 100.0, 1500.0, 6000.0)
+    assert plan.converged and not plan.optimized, plan.message
+    assert "misses" in plan.message and "acceleration by nan" in plan.message
+    assert plan.trajectory is plan.backup and np.all(np.isfinite(plan.trajectory.U))
+
+
 def test_backup_and_optimized_launch_keep_the_speed_bound_between_the_nodes(uav) -> None:
     """With energy to spare the launch flies at v_max; the first-order-hold
     speed between the nodes is bounded too (a Bezier hull), in PTR's solution

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -107,6 +109,24 @@ def test_falls_back_to_the_linear_law_when_ptr_does_not_converge(law) -> None:
     np.testing.assert_allclose(plan.trajectory.X[-1], plan.linear.X[-1], atol=0.05)
     assert plan.energy == plan.trajectory.E[-1] <= GAMMA
     assert plan.t_e == pytest.approx(1000.0 - law.T_rec)
+
+
+def test_a_converged_recovery_with_a_nan_energy_falls_back_to_the_linear_law(law, planner, monkeypatch) -> None:
+    """Review P8: PTR says converged but its energy is NaN. Written ``energy >
+    e_lin`` the test for "no better than (27)" passed a NaN, and the NaN
+    recovery was used as optimized."""
+    real = planner.solver.solve
+
+    def nan_energy(*args, **kwargs):
+        result = real(*args, **kwargs)
+        X = np.array(result.X)
+        X[-1, 4] = np.nan
+        return dataclasses.replace(result, X=X)
+
+    monkeypatch.setattr(planner.solver, "solve", nan_energy)
+    plan = planner.plan(P_M, border_point(law, [1.0, 0.0]), 1000.0, GAMMA)
+    assert not plan.optimized and "non-finite" in plan.message and "linear law (27)" in plan.message
+    assert np.isfinite(plan.energy) and plan.energy <= GAMMA
 
 
 def test_rendezvous_outside_R_K_is_refused(law, planner) -> None:
