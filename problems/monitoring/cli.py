@@ -88,6 +88,10 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"ptr-mission: --out {out}: exists and is not a folder", file=sys.stderr)
         return 2
 
+    # The checker and the figures are part of the package: a module that does
+    # not import is an error here, before any planning, never a skipped check.
+    from problems.monitoring.check import check_plan, format_report
+    from problems.monitoring.figures import write_figures
     from problems.monitoring.mission import plan_mission
     from problems.monitoring.outputs import StagedOutputs, write_atomically
     from problems.monitoring.plan_file import write_plan
@@ -110,34 +114,15 @@ def _plan(args: argparse.Namespace) -> int:
     # killed leaves the previous run's files untouched and consistent.
     with StagedOutputs(out) as stage:
         plan = write_plan(stage.path("plan.json"), mission)
-        figures = _figures(scenario, plan, stage.dir)
-        check_text, check_ok = _check(scenario, plan)
-        if check_text is not None:
-            print(check_text, flush=True)
+        figures = [Path(p).name for p in write_figures(scenario, plan, stage.dir)]
+        check = check_plan(scenario, plan)
+        check_text, check_ok = format_report(check), check.ok
+        print(check_text, flush=True)
         report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
         write_atomically(stage.path("report.md"), report)
         stage.commit(order=("report.md", "plan.json"))
-    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f" and {len(figures)} figures" if figures else ""))
-    ok = plan["status"] == "converged" and check_ok is not False
-    return 0 if ok else 1
-
-
-def _figures(scenario, plan, out: Path) -> list[str]:
-    """Draw the mission figures (if the figures module is there)."""
-    try:
-        from problems.monitoring.figures import write_figures
-    except ImportError:
-        return []
-    return [Path(p).name for p in write_figures(scenario, plan, out)]
-
-
-def _check(scenario, plan) -> tuple[str | None, bool | None]:
-    try:
-        from problems.monitoring.check import check_plan, format_report
-    except ImportError:
-        return None, None
-    report = check_plan(scenario, plan)
-    return format_report(report), report.ok
+    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'} and {len(figures)} figures")
+    return 0 if plan["status"] == "converged" and check_ok else 1
 
 
 def _check_command(args: argparse.Namespace) -> int:

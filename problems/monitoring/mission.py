@@ -209,6 +209,14 @@ class Sortie:
     solve_s: float
 
 
+#: The plan format's ``status`` for the PTR outcomes it names; any other is ``failed``.
+PLAN_STATUS = {
+    ptr.Status.CONVERGED: "converged",
+    ptr.Status.MAX_ITERATIONS: "max_iterations",
+    ptr.Status.SUBPROBLEM_INFEASIBLE: "infeasible",
+}
+
+
 @dataclass(frozen=True)
 class Mission:
     """A whole plan: the scenario, the reachable set, the UGV plan, sorties."""
@@ -221,15 +229,18 @@ class Mission:
 
     @property
     def status(self) -> str:
-        """The plan file's status: the UGV problem's outcome."""
-        st = self.ugv.result.status
-        if st is ptr.Status.CONVERGED:
-            return "converged"
-        if st is ptr.Status.MAX_ITERATIONS:
-            return "max_iterations"
-        if st is ptr.Status.SUBPROBLEM_INFEASIBLE:
-            return "infeasible"
-        return "failed"
+        """The plan file's ``status``: the UGV problem's outcome in the plan
+        format's four values (``converged``, ``max_iterations``,
+        ``infeasible``, ``failed``; every other PTR outcome is ``failed``).
+        :attr:`status_detail` keeps which one."""
+        return PLAN_STATUS.get(self.ugv.result.status, "failed")
+
+    @property
+    def status_detail(self) -> str:
+        """The UGV problem's own outcome, ``ptr.Status.label`` (``stalled``,
+        ``subproblem_unbounded``, ``subproblem_failed``, ...): the plan file's
+        ``status_detail``."""
+        return self.ugv.result.status.label
 
 
 def plan_sorties(

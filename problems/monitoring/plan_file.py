@@ -2,8 +2,9 @@
 
 ``plan_dict`` turns a :class:`~problems.monitoring.mission.Mission` into the
 format's dictionary (required keys exactly as specified, plus a few extra
-keys the format allows: per-sortie monitoring times and messages, the
-timings). It is written with :func:`~problems.monitoring.outputs.write_atomically`,
+keys the format allows: ``status_detail``, the UGV problem's PTR outcome
+where ``status`` can only say ``failed``; per-sortie monitoring times and
+messages; the timings). It is written with :func:`~problems.monitoring.outputs.write_atomically`,
 so an interrupted run never leaves a truncated file.
 """
 
@@ -97,6 +98,7 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
         "format": FORMAT,
         "scenario": sc.name,
         "status": mission.status,
+        "status_detail": mission.status_detail,  # extra key: the PTR outcome that "failed" folds together
         "T_f": float(ugv.t[-1]),
         "reachable_set": {
             "K": _rows(law.K),

@@ -31,7 +31,7 @@ class SweepRow:
 
     seed: int
     ok: bool  # planned, converged and passed the check
-    status: str = ""  # the plan's status, or "error"
+    status: str = ""  # the UGV problem's PTR outcome (the plan's status_detail), or "error"
     check_ok: bool = False
     violations: int = 0
     clusters: int = 0
@@ -64,7 +64,7 @@ def plan_and_check(seed: int) -> dict[str, Any]:
     row = SweepRow(
         seed=seed,
         ok=plan["status"] == "converged" and report.ok,
-        status=plan["status"],
+        status=mission.status_detail,
         check_ok=report.ok,
         violations=len(report.violations),
         clusters=len(scenario.clusters),
@@ -77,7 +77,7 @@ def plan_and_check(seed: int) -> dict[str, Any]:
         ugv_attempts=max(1, len(mission.ugv.attempts)),
         total_s=time.perf_counter() - t0,
         recoveries_optimized=sum(s.recovery.optimized for s in mission.sorties),
-        launches_optimized=sum(bool(getattr(s.launch, "converged", False)) for s in mission.sorties),
+        launches_optimized=sum(s.launch.optimized for s in mission.sorties),  # not the backup flight
         error="; ".join(v.message for v in report.violations[:3]),
     )
     return asdict(row)

@@ -3,12 +3,15 @@ command line, its outputs, and bad input (exit 2, nothing written)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import sys
 from pathlib import Path
 
 import pytest
 
-from problems.monitoring.check import check_plan
+import ptr
+from problems.monitoring.check import STATUSES, check_plan, format_report
 from problems.monitoring.cli import main
 from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
@@ -86,6 +89,60 @@ def test_a_run_failing_while_writing_leaves_the_previous_outputs_untouched(plann
     after = _snapshot(out)
     assert set(after) == set(before)
     assert json.loads(after["plan.json"])["format"] == "ptr-mission-plan/1"
+
+
+@pytest.mark.parametrize("module", ["problems.monitoring.check", "problems.monitoring.figures"])
+def test_a_package_module_that_does_not_import_is_an_error_not_a_skipped_check(
+    planned_mission, monkeypatch, tmp_path, module
+) -> None:
+    """Review P10: ``plan`` swallowed the ImportError of its own checker or
+    figures, skipped them and exited 0. Now the import fails first: nothing is
+    planned, nothing is written."""
+    import problems.monitoring.mission as mission_module
+
+    _, _, mission = planned_mission
+    calls = []
+    monkeypatch.setattr(mission_module, "plan_mission", lambda *a, **k: calls.append(1) or mission)
+    monkeypatch.setitem(sys.modules, module, None)  # its import now raises ImportError
+    out = tmp_path / "out"
+    with pytest.raises(ImportError, match=module.replace(".", r"\.")):
+        main(["plan", "--out", str(out), "--quiet"])
+    assert not calls and not out.exists()
+
+
+def test_a_ugv_solve_that_stalled_keeps_its_ptr_status_in_the_plan_file(planned_mission, monkeypatch,
+                                                                       tmp_path) -> None:
+    """Review P10: the plan format's ``status`` has four values and folds
+    stalled, subproblem_failed and subproblem_unbounded into "failed"; the
+    extra key ``status_detail`` keeps ptr's label. The reference mission with
+    its UGV result marked stalled: exit 1, status "failed", status_detail
+    "stalled", and the independent checker still reads the plan without a
+    format complaint."""
+    import problems.monitoring.mission as mission_module
+
+    _, _, mission = planned_mission
+    result = dataclasses.replace(mission.ugv.result, status=ptr.Status.STALLED, message=ptr.Status.STALLED.message)
+    stalled = dataclasses.replace(mission, ugv=dataclasses.replace(mission.ugv, result=result))
+    monkeypatch.setattr(mission_module, "plan_mission", lambda *a, **k: stalled)
+    out = tmp_path / "out"
+    assert main(["plan", "--out", str(out), "--quiet"]) == 1
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["status"] == "failed" and plan["status_detail"] == "stalled"
+    assert plan["solver"]["ugv"]["converged"] is False
+    report = check_plan(load_scenario(CASE_STUDY), plan)
+    assert not report.malformed and report.status == "failed"
+    assert report.ok, format_report(report)  # the same trajectory as the converged plan
+
+
+@pytest.mark.parametrize("status", list(ptr.Status))
+def test_the_plan_status_is_one_of_the_formats_and_the_detail_is_ptrs_label(planned_mission, status) -> None:
+    _, _, mission = planned_mission
+    result = dataclasses.replace(mission.ugv.result, status=status)
+    m = dataclasses.replace(mission, ugv=dataclasses.replace(mission.ugv, result=result))
+    assert m.status in STATUSES
+    assert m.status_detail == status.label
+    assert (m.status == "failed") == (status not in (ptr.Status.CONVERGED, ptr.Status.MAX_ITERATIONS,
+                                                     ptr.Status.SUBPROBLEM_INFEASIBLE))
 
 
 def test_plan_file_follows_the_format(planned) -> None:

@@ -7,11 +7,13 @@ import json
 import os
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import cloudpickle
 import pytest
 
-from problems.monitoring.sweep import SweepRow, format_table, run_sweep, write_json
+import ptr
+from problems.monitoring.sweep import SweepRow, format_table, plan_and_check, run_sweep, write_json
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import tests/
 
@@ -64,6 +66,35 @@ def test_summary_json_is_written_whole(sweep, tmp_path: Path) -> None:
     data = json.loads((tmp_path / "sweep.json").read_text())
     assert data["success_rate"] == pytest.approx(0.75) and len(data["rows"]) == 4
     assert [p.name for p in tmp_path.iterdir()] == ["sweep.json"]
+
+
+def test_a_row_counts_backup_launches_as_not_optimized_and_keeps_the_ptr_status(monkeypatch) -> None:
+    """Review P10: ``plan_and_check`` on a stand-in mission (no solve) whose
+    UGV solve stalled and whose two launches both had PTR converge, one flying
+    PTR's solution and one the backup (PTR's solution missed a constraint).
+    The row counted both as optimized (PTR's convergence) and said "failed"."""
+    import problems.monitoring.check as check
+    import problems.monitoring.generate as generate
+    import problems.monitoring.mission as mission_module
+    import problems.monitoring.plan_file as plan_file
+    from problems.monitoring.launch import LaunchPlan
+    from problems.monitoring.mission import Mission
+
+    def launch(optimized: bool) -> LaunchPlan:
+        return LaunchPlan(trajectory=None, t_l=0.0, t_b=1.0, energy=0.0, converged=True, message="", iterations=3,
+                          optimized=optimized)
+
+    scenario = SimpleNamespace(clusters=[0], targets=[0, 1], obstacles=[], N=8)
+    ugv = SimpleNamespace(result=SimpleNamespace(status=ptr.Status.STALLED), iterations=40, solve_s=2.0, attempts=())
+    sorties = tuple(SimpleNamespace(launch=launch(o), recovery=SimpleNamespace(optimized=True)) for o in (True, False))
+    mission = Mission(scenario=scenario, law=None, ugv=ugv, sorties=sorties)
+    monkeypatch.setattr(generate, "random_scenario", lambda seed: (scenario, None))
+    monkeypatch.setattr(mission_module, "plan_mission", lambda sc: mission)
+    monkeypatch.setattr(plan_file, "plan_dict", lambda m: {"status": m.status, "T_f": 100.0})
+    monkeypatch.setattr(check, "check_plan", lambda sc, plan: SimpleNamespace(ok=True, violations=[]))
+    row = SweepRow(**plan_and_check(7))
+    assert row.launches_optimized == 1 and row.recoveries_optimized == 2
+    assert row.status == "stalled" and not row.ok and row.check_ok
 
 
 def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -> None:
