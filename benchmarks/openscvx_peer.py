@@ -1,7 +1,8 @@
 """PTR vs OpenSCvx 0.5.2 on OpenSCvx's own example problems.
 
+    bash scripts/openscvx-venv      # once: OpenSCvx 0.5.2 in .venv-openscvx/ (git-ignored)
     python -m benchmarks.openscvx_peer [--repeats 5] [--cases dubins_car,...]
-        [--openscvx-python /work/venv-openscvx/bin/python] [--out benchmarks/results/openscvx_peer.json]
+        [--openscvx-python PYTHON | --ptr-only] [--out benchmarks/results/openscvx_peer.json]
 
 For each case (``benchmarks/peer_problems.py``: Dubins car, brachistochrone,
 double-integrator drone racing through 10 gates, 6-DoF quadrotor around 3
@@ -23,7 +24,11 @@ interval. OpenSCvx's defect is also given under the input interpolation its
 0.5.2 integrator actually uses (``u_k + n/(n-1) tau (u_{k+1} - u_k)``, see
 ``benchmarks/README.md``).
 
-Without OpenSCvx's virtualenv (``--openscvx-python`` missing) only PTR runs.
+OpenSCvx's interpreter is ``--openscvx-python``, else ``$PTR_OPENSCVX_PYTHON``,
+else ``.venv-openscvx/bin/python`` in the project root (what
+``scripts/openscvx-venv`` creates). When it is missing or lacks OpenSCvx 0.5.2
+the benchmark stops at once with one message saying how to set it up (exit 2);
+``--ptr-only`` runs the PTR side alone.
 """
 
 from __future__ import annotations
@@ -43,7 +48,11 @@ from benchmarks._results import bar_chart, write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNNER = Path(__file__).resolve().parent / "openscvx_runner.py"
-DEFAULT_OPENSCVX_PYTHON = "/work/venv-openscvx/bin/python"
+OPENSCVX_VERSION = "0.5.2"
+OPENSCVX_ENV = "PTR_OPENSCVX_PYTHON"
+#: Where ``scripts/openscvx-venv`` puts OpenSCvx's own virtualenv (git-ignored).
+OPENSCVX_VENV = ROOT / ".venv-openscvx"
+SETUP = "bash scripts/openscvx-venv"
 
 COLD_PTR = """
 import ptr
@@ -52,6 +61,37 @@ case = pp.CASES[{name!r}]()
 result = ptr.Solver(case.problem, case.settings).solve()
 print(result.status.label, result.tf)
 """
+
+
+def openscvx_python(option: str | None = None, environ: dict | None = None) -> tuple[Path, str]:
+    """OpenSCvx's interpreter and where it came from: ``option``
+    (``--openscvx-python``), else ``$PTR_OPENSCVX_PYTHON``, else the project's
+    ``.venv-openscvx/bin/python``."""
+    environ = os.environ if environ is None else environ
+    if option:
+        return Path(option), "--openscvx-python"
+    if environ.get(OPENSCVX_ENV):
+        return Path(environ[OPENSCVX_ENV]), f"${OPENSCVX_ENV}"
+    return OPENSCVX_VENV / "bin" / "python", "the default"
+
+
+def openscvx_missing(python: Path) -> str | None:
+    """Why ``python`` cannot run OpenSCvx's side of the benchmark (None: it can):
+    it does not exist, does not run, or has no ``openscvx`` or another version
+    than :data:`OPENSCVX_VERSION` (read from its metadata, without importing it)."""
+    if not python.is_file():
+        return f"{python} does not exist"
+    probe = "import importlib.metadata as m; print(m.version('openscvx'))"
+    try:
+        proc = subprocess.run([str(python), "-c", probe], capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return f"{python} does not run ({err})"
+    if proc.returncode != 0:
+        return f"{python} has no openscvx package"
+    version = proc.stdout.strip()
+    if version != OPENSCVX_VERSION:
+        return f"{python} has openscvx {version}, the benchmark is written for {OPENSCVX_VERSION}"
+    return None
 
 
 def _env() -> dict:
@@ -169,26 +209,37 @@ def fmt_row(case: str, tool: str, r: dict) -> str:
             f"{r['defect_multiple_shooting']:9.1e} {r['defect_single_shooting']:9.1e} {r['path_violation']:9.1e}")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; the exit status (2: no usable OpenSCvx interpreter, one message on stderr)."""
     from benchmarks import peer_problems as pp
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--cases", default=",".join(pp.CASES))
-    parser.add_argument("--openscvx-python", default=DEFAULT_OPENSCVX_PYTHON)
+    peer = parser.add_mutually_exclusive_group()
+    peer.add_argument("--openscvx-python", default=None,
+                      help=f"OpenSCvx {OPENSCVX_VERSION}'s interpreter (default: ${OPENSCVX_ENV}, else "
+                           f"{OPENSCVX_VENV.relative_to(ROOT)}/bin/python, made by `{SETUP}`)")
+    peer.add_argument("--ptr-only", action="store_true", help="run the PTR side only")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/openscvx_peer.json")
-    args = parser.parse_args()
-    have_peer = Path(args.openscvx_python).exists()
-    if not have_peer:
-        print(f"{args.openscvx_python} not found: PTR only (python3 -m venv /work/venv-openscvx && "
-              "/work/venv-openscvx/bin/pip install openscvx==0.5.2)")
+    args = parser.parse_args(argv)
+    have_peer = not args.ptr_only
+    python, source = openscvx_python(args.openscvx_python)
+    if have_peer:
+        why = openscvx_missing(python)
+        if why:
+            print(f"benchmarks.openscvx_peer: no OpenSCvx {OPENSCVX_VERSION} interpreter: {why} (from {source}). "
+                  f"Create one with `{SETUP}` (a virtualenv in {OPENSCVX_VENV.relative_to(ROOT)}/, git-ignored), "
+                  f"or point --openscvx-python or ${OPENSCVX_ENV} at one; --ptr-only runs PTR alone.",
+                  file=sys.stderr)
+            return 2
     rows = []
     for name in args.cases.split(","):
         case = pp.CASES[name]()
         row = {"case": name, "label": case.label, "t_opt": case.t_opt, "t_opt_note": case.t_opt_note,
                "ptr": run_ptr(name, args.repeats)}
         if have_peer:
-            row["openscvx"] = run_openscvx(args.openscvx_python, name, args.repeats)
+            row["openscvx"] = run_openscvx(str(python), name, args.repeats)
         rows.append(row)
         print(f"done {name}", flush=True)
 
@@ -248,7 +299,8 @@ def main() -> None:
                      ("true defect (re-integrated)", {t: col("defect_multiple_shooting", k) for t, k in tools}, True),
                      ("t_f reached", {t: col("t_final", k) for t, k in tools}, False)])
     print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

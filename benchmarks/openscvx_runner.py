@@ -1,11 +1,12 @@
 """Run one OpenSCvx 0.5.2 example problem and print its outcome as JSON.
 
-Runs in OpenSCvx's own virtualenv (``/work/venv-openscvx``: ``pip install
-openscvx==0.5.2``, which pins its own JAX), never in the project's: it imports
-neither ``ptr`` nor anything of this repository. ``benchmarks/openscvx_peer.py``
-starts it in a subprocess and reads the JSON it prints on its last line.
+Runs in OpenSCvx's own virtualenv (``bash scripts/openscvx-venv`` makes one in
+``.venv-openscvx/``: ``pip install openscvx==0.5.2``, which pins its own JAX),
+never in the project's: it imports neither ``ptr`` nor anything of this
+repository. ``benchmarks/openscvx_peer.py`` starts it in a subprocess and reads
+the JSON it prints on its last line.
 
-    /work/venv-openscvx/bin/python benchmarks/openscvx_runner.py CASE [--repeats 3] [--cold]
+    .venv-openscvx/bin/python benchmarks/openscvx_runner.py CASE [--repeats 3] [--cold]
 
 Each problem is built with the API and the parameters of the example that the
 0.5.2 source distribution ships (``examples/car/dubins_car.py``,

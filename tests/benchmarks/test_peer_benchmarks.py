@@ -14,9 +14,10 @@ import pytest
 
 import ptr
 from benchmarks import peer_problems as pp
+from benchmarks.openscvx_peer import OPENSCVX_ENV, OPENSCVX_VENV, openscvx_missing, openscvx_python
 
 PEERS_JSON = Path(__file__).resolve().parents[3] / "shared" / "peers" / "openscvx-0.5.2-examples.json"
-OPENSCVX_PYTHON = Path("/work/venv-openscvx/bin/python")
+OPENSCVX_PYTHON, _ = openscvx_python()  # $PTR_OPENSCVX_PYTHON, else the project's .venv-openscvx
 
 
 @pytest.mark.parametrize("name", sorted(pp.CASES))
@@ -127,8 +128,39 @@ def test_ptr_solves_openscvx_dubins_car_to_the_straight_line():
     assert pp.true_defect(case.f_np, r.t, r.X, r.U)["multiple_shooting"] < 1e-8
 
 
+def test_the_openscvx_interpreter_is_the_option_else_the_variable_else_the_projects_venv():
+    env = {OPENSCVX_ENV: "/env/bin/python"}
+    assert openscvx_python("/opt/bin/python", env) == (Path("/opt/bin/python"), "--openscvx-python")
+    assert openscvx_python(None, env) == (Path("/env/bin/python"), f"${OPENSCVX_ENV}")
+    assert openscvx_python(None, {}) == (OPENSCVX_VENV / "bin" / "python", "the default")
+    assert OPENSCVX_VENV == Path(__file__).resolve().parents[2] / ".venv-openscvx"
+
+
+def test_a_missing_openscvx_interpreter_is_one_message_saying_how_to_set_it_up(tmp_path, monkeypatch, capsys):
+    from benchmarks.openscvx_peer import main
+
+    monkeypatch.setenv(OPENSCVX_ENV, str(tmp_path / "nowhere" / "python"))
+    out = tmp_path / "peer.json"
+    assert main(["--cases", "brachistochrone", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and captured.out == ""
+    assert f"{tmp_path / 'nowhere' / 'python'} does not exist (from ${OPENSCVX_ENV})" in lines[0]
+    assert "bash scripts/openscvx-venv" in lines[0] and "--ptr-only" in lines[0]
+    assert not out.exists()  # stopped before running anything
+
+
+def test_an_interpreter_without_openscvx_is_refused(tmp_path):
+    import sys
+
+    assert openscvx_missing(tmp_path / "absent") == f"{tmp_path / 'absent'} does not exist"
+    if importlib.util.find_spec("openscvx") is None:  # the project's own environment never has it
+        assert openscvx_missing(Path(sys.executable)) == f"{sys.executable} has no openscvx package"
+
+
 @pytest.mark.slow
-@pytest.mark.skipif(not OPENSCVX_PYTHON.exists(), reason="OpenSCvx virtualenv not present")
+@pytest.mark.skipif(openscvx_missing(OPENSCVX_PYTHON) is not None, reason="no OpenSCvx 0.5.2 virtualenv "
+                    "(bash scripts/openscvx-venv, or PTR_OPENSCVX_PYTHON)")
 def test_openscvx_runner_returns_json():
     import subprocess
 
