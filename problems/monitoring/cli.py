@@ -4,11 +4,12 @@
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--scheduler ADDRESS] [--workers W] [--out DIR]
+    ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
 sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
-figures and DIR/report.md, all staged in a hidden folder and moved into
+figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a hidden folder and moved into
 place together once written (a failed or killed run leaves the previous
 outputs untouched). It ends with the independent check of the plan it wrote.
 
@@ -20,8 +21,11 @@ Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
 exceeds E_max, 1 otherwise, 2 for unreadable input.
 ``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...)
-on Dask and writes DIR/sweep.json; exit 0 when at least 95 % of them are
-planned, converged and pass the check, else 1.
+on Dask and writes DIR/sweep.json, DIR/index.html (a table linking every
+scenario's viewer) and DIR/scenarios/seed-S/ (scenario.toml, plan.json,
+mission.html); exit 0 when at least 95 % of them are planned, converged and
+pass the check, else 1. ``view`` writes the interactive viewer of a plan
+(:mod:`problems.monitoring.viewer`); exit 0 written, 2 unreadable input.
 """
 
 from __future__ import annotations
@@ -62,7 +66,13 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: local)")
     sweep.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    sweep.add_argument("--out", default=str(DEFAULT_OUT), help="folder for sweep.json (default: out)")
+    sweep.add_argument("--out", default=str(DEFAULT_OUT),
+                       help="folder for sweep.json, index.html and scenarios/ (default: out)")
+    view = sub.add_parser("view", help="write the interactive viewer of a plan (one offline HTML file)")
+    view.add_argument("plan", help="plan.json")
+    view.add_argument("--scenario", default=None,
+                      help="scenario TOML (default: scenario.toml beside the plan, else the shipped one of its name)")
+    view.add_argument("--out", default=None, help="output file (default: mission.html beside the plan)")
     return parser
 
 
@@ -111,13 +121,15 @@ def _plan(args: argparse.Namespace) -> int:
     with StagedOutputs(out) as stage:
         plan = write_plan(stage.path("plan.json"), mission)
         figures = _figures(scenario, plan, stage.dir)
-        check_text, check_ok = _check(scenario, plan)
+        check_text, check_ok, check_report = _check(scenario, plan)
+        viewer = _viewer(scenario, plan, check_report, stage.path("mission.html"))
         if check_text is not None:
             print(check_text, flush=True)
         report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
         write_atomically(stage.path("report.md"), report)
         stage.commit(order=("report.md", "plan.json"))
-    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f" and {len(figures)} figures" if figures else ""))
+    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f", {out / viewer}" if viewer else "")
+          + (f" and {len(figures)} figures" if figures else ""))
     ok = plan["status"] == "converged" and check_ok is not False
     return 0 if ok else 1
 
@@ -131,13 +143,20 @@ def _figures(scenario, plan, out: Path) -> list[str]:
     return [Path(p).name for p in write_figures(scenario, plan, out)]
 
 
-def _check(scenario, plan) -> tuple[str | None, bool | None]:
+def _check(scenario, plan) -> tuple[str | None, bool | None, object]:
     try:
         from problems.monitoring.check import check_plan, format_report
     except ImportError:
-        return None, None
+        return None, None, None
     report = check_plan(scenario, plan)
-    return format_report(report), report.ok
+    return format_report(report), report.ok, report
+
+
+def _viewer(scenario, plan, report, path: Path) -> str | None:
+    """Write the viewer page (mission.html) to ``path``; return its name."""
+    from problems.monitoring.viewer import write_viewer
+
+    return write_viewer(path, scenario, plan, report).name
 
 
 def _check_command(args: argparse.Namespace) -> int:
@@ -148,21 +167,20 @@ def _check_command(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     from problems.monitoring.sweep import format_table, run_sweep, write_json
+    from problems.monitoring.sweep_files import SweepFiles
 
     if args.count < 1 or args.workers < 1:
         print(f"ptr-mission: --count and --workers must be >= 1, got {args.count}, {args.workers}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed, args.seed + args.count))
-    result = run_sweep(
-        seeds,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        on_row=lambda r: print(f"  seed {r.seed}: {'ok' if r.ok else 'FAILED'} ({r.status}, "
-                               f"{r.ugv_iterations} UGV iterations, {r.total_s:.0f} s) {'' if r.ok else r.error[:160]}",
-                               flush=True),
-    )
+    files = SweepFiles(Path(args.out), seeds)
+    result = run_sweep(seeds, task=files.task, scheduler=args.scheduler, workers=args.workers,
+                       on_row=files.on_row, on_files=files.on_files)
+    files.close()
     print(format_table(result))
     write_json(Path(args.out) / "sweep.json", result)
+    files.write_index(result)
+    print(f"Wrote {Path(args.out) / 'sweep.json'} and {files.index} (every scenario's viewer)")
     return 0 if result.success_rate >= 0.95 else 1
 
 
@@ -173,6 +191,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _plan(args)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "view":
+        from problems.monitoring.viewer import main_view
+
+        return main_view(args.plan, args.scenario, args.out)
     if args.command == "simulate":
         from problems.monitoring.simulate import main_simulate
 

@@ -146,31 +146,64 @@ def integrate_ugv(plan: Plan, wheelbase: float, max_dt: float = 2.0, min_samples
                    np.array(ends).reshape(-1, 4), tuple(sols))
 
 
+def _leg_arrays(leg: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t [M], x [M, 4], u [M, 2])`` of a launch/recovery leg (empty arrays for a missing or empty leg)."""
+    if not leg or len(leg.get("t", ())) == 0:
+        return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 2))
+    t = np.asarray(leg["t"], float)
+    return t, np.asarray(leg["x"], float).reshape(len(t), 4), np.asarray(leg["u"], float).reshape(len(t), 2)
+
+
+def _from_step_start(t: np.ndarray, x: np.ndarray, u: np.ndarray, k: np.ndarray,
+                     times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3) under first-order hold, exactly: states ``[K, 4]`` and accelerations ``[K, 2]`` at ``times``,
+    each from the start point ``k`` of its step (position cubic, velocity quadratic in time)."""
+    h = (t[k + 1] - t[k])[:, None]
+    tau = (times - t[k])[:, None]
+    jerk = np.divide(u[k + 1] - u[k], h, out=np.zeros((times.size, 2)), where=h > 0)
+    p = x[k, :2] + x[k, 2:] * tau + u[k] * tau**2 / 2 + jerk * tau**3 / 6
+    v = x[k, 2:] + u[k] * tau + jerk * tau**2 / 2
+    return np.hstack([p, v]), u[k] + jerk * tau
+
+
+def uav_leg_states(leg: Mapping[str, Any], times: np.ndarray | Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """States ``x [K, 4]`` and accelerations ``a [K, 2]`` of a leg of the double integrator (3) at ``times``.
+
+    Each time is evaluated exactly from the start point of the step that
+    contains it (at one of the leg's own time points, that point itself);
+    times outside the leg are clipped to its ends. Raises ``ValueError`` for a
+    leg without time points.
+    """
+    t, x, u = _leg_arrays(leg)
+    if t.size == 0:
+        raise ValueError("uav_leg_states: the leg has no time points")
+    times = np.clip(np.atleast_1d(np.asarray(times, float)), t[0], t[-1])
+    if t.size == 1:
+        return np.tile(x[0], (times.size, 1)), np.tile(u[0], (times.size, 1))
+    k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.size - 2)
+    at_end = times >= t[-1]
+    states, accel = _from_step_start(t, x, u, k, times)
+    states[at_end], accel[at_end] = x[-1], u[-1]
+    return states, accel
+
+
 def integrate_uav_leg(leg: Mapping[str, Any] | None, substeps: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """Dense samples ``(t [M], x [M, 4])`` of a launch/recovery leg of the double integrator (3).
 
     Between its time points the acceleration is first-order hold, so position is
     cubic and velocity quadratic in time; each step is evaluated exactly from its
-    own start point (the plan's own states), ``substeps`` samples per step.
+    own start point (the plan's own states), ``substeps`` samples per step, the
+    last at the step's end as that step's flight reaches it.
     Returns empty arrays for a missing or empty leg.
     """
-    if not leg or len(leg.get("t", ())) == 0:
-        return np.zeros(0), np.zeros((0, 4))
-    t = np.asarray(leg["t"], float)
-    x = np.asarray(leg["x"], float).reshape(len(t), 4)
-    u = np.asarray(leg["u"], float).reshape(len(t), 2)
-    if len(t) == 1:
+    t, x, u = _leg_arrays(leg)
+    if t.size <= 1:
         return t, x
-    ts, xs = [t[:1]], [x[:1]]
-    for k in range(len(t) - 1):
-        h = t[k + 1] - t[k]
-        tau = np.linspace(0.0, h, substeps + 1)[1:, None]
-        jerk = (u[k + 1] - u[k]) / h if h > 0 else np.zeros(2)
-        p = x[k, :2] + x[k, 2:] * tau + u[k] * tau**2 / 2 + jerk * tau**3 / 6
-        v = x[k, 2:] + u[k] * tau + jerk * tau**2 / 2
-        ts.append(t[k] + tau[:, 0])
-        xs.append(np.hstack([p, v]))
-    return np.concatenate(ts), np.vstack(xs)
+    frac = np.linspace(0.0, 1.0, substeps + 1)[1:]
+    k = np.repeat(np.arange(t.size - 1), substeps)
+    times = (t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel()
+    states, _ = _from_step_start(t, x, u, k, times)
+    return np.concatenate([t[:1], times]), np.vstack([x[:1], states])
 
 
 # --------------------------------------------------------------------------- sets

@@ -868,13 +868,15 @@ def simulate_plan(
     model: MonitoringModel | None = None,
     execution: Execution | None = None,
     trace_run: int | None = 0,
+    on_run: Callable[[int, bool], None] | None = None,
 ) -> SimulationReport:
     """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
     with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
 
     Run ``r`` draws from ``SeedSequence(seed).spawn(runs)[r]``: the same seed gives the same report,
     and run ``r`` is the same whatever ``runs``. ``trace_run``: the run whose energy traces are kept
-    (for :func:`energy_figure`), None for none. Raises ``SimulationInputError`` when the plan
+    (for :func:`energy_figure`), None for none. ``on_run(run, failed)`` is called after each run (for a
+    progress bar; ``failed``: the run has a failure). Raises ``SimulationInputError`` when the plan
     cannot be read or executed, ``ValueError`` on bad arguments.
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -894,9 +896,14 @@ def simulate_plan(
                               energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon)
     for run, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
         rng = np.random.default_rng(child)
+        failed = False
         for prep in prepared:
             draw = _draw(model, rng, prep.plan, scenario.uav.energy_max)
-            report.outcomes.append(_execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run))
+            outcome = _execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run)
+            report.outcomes.append(outcome)
+            failed = failed or bool(outcome.failures)
+        if on_run is not None:
+            on_run(run, failed)
     return report
 
 
@@ -967,8 +974,19 @@ def main_simulate(
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    from problems.monitoring.progress import progress_bar
+
+    failed_runs = 0
+
+    def on_run(_run: int, failed: bool) -> None:
+        nonlocal failed_runs
+        failed_runs += failed
+        bar.update(1)
+        bar.set_postfix(failed=failed_runs, refresh=False)
+
     try:
-        report = simulate_plan(scenario, plan, runs=runs, seed=seed)
+        with progress_bar(total=runs, desc="simulate", unit="run") as bar:
+            report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run)
     except SimulationInputError as err:
         print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2

@@ -49,15 +49,20 @@ class SweepRow:
     attempts: int = 1
 
 
-def plan_and_check(seed: int) -> dict[str, Any]:
-    """Draw, plan and check scenario ``seed`` (a Dask task: returns plain data)."""
+def plan_and_check(seed: int, files: bool = False) -> dict[str, Any]:
+    """Draw, plan and check scenario ``seed`` (a Dask task: returns plain data).
+
+    With ``files``, the result also holds ``"files"``: the texts of the
+    scenario (``scenario.toml``), the plan (``plan.json``) and its viewer
+    (``mission.html``, :mod:`problems.monitoring.viewer`), for the client to
+    write (workers may not share its disk)."""
     from problems.monitoring.check import check_plan
     from problems.monitoring.generate import random_scenario
     from problems.monitoring.mission import plan_mission
     from problems.monitoring.plan_file import plan_dict
 
     t0 = time.perf_counter()
-    scenario, _ = random_scenario(seed)
+    scenario, data = random_scenario(seed)
     mission = plan_mission(scenario)
     plan = plan_dict(mission)
     report = check_plan(scenario, plan)
@@ -80,7 +85,17 @@ def plan_and_check(seed: int) -> dict[str, Any]:
         launches_optimized=sum(bool(getattr(s.launch, "converged", False)) for s in mission.sorties),
         error="; ".join(v.message for v in report.violations[:3]),
     )
-    return asdict(row)
+    if not files:
+        return asdict(row)
+    from problems.monitoring.generate import to_toml
+    from problems.monitoring.viewer import render_html
+
+    texts = {"scenario.toml": to_toml(data), "plan.json": json.dumps(plan, indent=1)}
+    try:
+        texts["mission.html"] = render_html(scenario, plan, report)
+    except Exception as err:  # the plan and its row are kept whatever the viewer does
+        texts["viewer_error.txt"] = "".join(traceback.format_exception(err))
+    return {**asdict(row), "files": texts}
 
 
 @dataclass
@@ -107,8 +122,10 @@ def run_sweep(
     workers: int = 2,
     retries: int = 1,
     on_row: Callable[[SweepRow], None] | None = None,
+    on_files: Callable[[SweepRow, dict[str, str]], None] | None = None,
 ) -> SweepResult:
-    """Run ``task(seed)`` for every seed on Dask; never raises for a task."""
+    """Run ``task(seed)`` for every seed on Dask; never raises for a task. A task's ``"files"``
+    (see :func:`plan_and_check`) go to ``on_files`` with its row, not into the result."""
     from distributed import Client, LocalCluster, as_completed
 
     t0 = time.perf_counter()
@@ -123,14 +140,19 @@ def run_sweep(
         rows, failed = [], []
         for fut in as_completed(futures):
             seed = futures[fut]
+            files = None
             if fut.status == "finished":
-                row = SweepRow(**fut.result())
+                data = dict(fut.result())
+                files = data.pop("files", None)
+                row = SweepRow(**data)
             else:
                 err = fut.exception()
                 failed.append(seed)
                 text = "".join(traceback.format_exception_only(type(err), err)).strip()
                 row = SweepRow(seed=seed, ok=False, status="error", error=text, attempts=retries + 1)
             rows.append(row)
+            if files is not None and on_files is not None:
+                on_files(row, files)
             if on_row is not None:
                 on_row(row)
         address = client.scheduler.address if client.scheduler else ""

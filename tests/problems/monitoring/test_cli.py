@@ -17,36 +17,17 @@ REQUIRED = {"format", "scenario", "status", "T_f", "reachable_set", "ugv", "wind
 
 
 @pytest.fixture(scope="module")
-def planned_mission(tmp_path_factory):
-    """Plan the reference mission once through ``main``; keep the mission too
-    (to re-run the writing stage without planning again)."""
-    import problems.monitoring.mission as mission_module
-
-    out = tmp_path_factory.mktemp("mission")
-    kept = []
-    real = mission_module.plan_mission
-
-    def keep(*args, **kwargs):
-        kept.append(real(*args, **kwargs))
-        return kept[-1]
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(mission_module, "plan_mission", keep)
-        code = main(["plan", "--out", str(out), "--quiet"])
-    return code, out, kept[0]
-
-
-@pytest.fixture(scope="module")
 def planned(planned_mission):
     code, out, _ = planned_mission
     return code, out
 
 
-def test_plan_exits_0_and_writes_plan_figures_and_report(planned) -> None:
+def test_plan_exits_0_and_writes_plan_figures_viewer_and_report(planned) -> None:
     code, out = planned
     assert code == 0
     names = {p.name for p in out.iterdir()}
-    assert {"plan.json", "report.md", "fig3_mission_map.png", "fig4_zoom.png", "fig5_speeds.png"} <= names
+    assert {"plan.json", "report.md", "fig3_mission_map.png", "fig4_zoom.png", "fig5_speeds.png",
+            "mission.html"} <= names
     assert not [n for n in names if n.endswith(".tmp")], "a temporary file was left behind"
     assert not [n for n in names if n.startswith(".")], "a staging folder or hidden file was left behind"
 
