@@ -134,15 +134,14 @@
     }
   }
 
-  function readout(t, g, uavs) {
+  function readout(t, g, uavs, carried) {
     const d = data(), sel = M.uav_pick.active;
     const rows = [];
     const speed = Math.hypot(g.vx, g.vy);
     rows.push('<tr data-vehicle="UGV"><td class="who"><span class="sw" style="background:' + d.colors.ugv
       + '"></span>UGV</td><td class="x">' + f2(g.x) + '</td><td class="y">' + f2(g.y) + '</td><td class="v">'
       + f2(speed) + '</td><td class="e"></td><td class="phase">' + (speed > 0.05 ? "driving" : "stopped")
-      + (uavs.some(u => u.phase === "on_ugv") ? ", carrying UAV " + uavs.map((u, i) => u.phase === "on_ugv" ? i : null)
-        .filter(i => i !== null).join(", ") : "") + "</td></tr>");
+      + (carried.length > 0 ? ", carrying UAV " + carried.join(", ") : "") + "</td></tr>");
     uavs.forEach(function (u, i) {
       const e = energyAt(i, t);
       rows.push('<tr data-vehicle="UAV ' + i + '" data-phase="' + u.phase + '"' + (i === sel ? ' class="sel"' : "")
@@ -168,7 +167,9 @@
     const uavs = [];
     for (let i = 0; i < d.by_uav.length; i++) { uavs.push(uavAt(i, t, g)); }
     const sel = M.uav_pick.active;
-    M.ugv_src.data = {x: [g.x], y: [g.y], angle: [g.theta - Math.PI / 2]};
+    const carried = uavs.map((u, i) => u.phase === "on_ugv" ? i : null).filter(i => i !== null);
+    M.ugv_src.data = {x: [g.x], y: [g.y], angle: [g.theta - Math.PI / 2],
+                      carried: [carried.length > 0 ? "UAV " + carried.join(" ") + " on board" : ""]};
     const cols = {x: [], y: [], color: [], size: [], width: [], label: [], phase: [], uav: [], alpha: []};
     uavs.forEach(function (u, i) {
       const carried = u.phase === "on_ugv";
@@ -182,11 +183,12 @@
       cols.alpha.push(carried ? 0.6 : 1.0);
     });
     M.uav_src.data = cols;
-    M.readout.text = readout(t, g, uavs);
+    M.readout.text = readout(t, g, uavs, carried);
     for (const c of M.cursors) { c.location = t; }
     if (M.follow.active.length > 0) {
       for (const [r, c] of [[M.x_range, g.x], [M.y_range, g.y]]) {
         const w = r.end - r.start;
+        r.have_updated_interactively = true;  // as a pan would: no auto-ranging back to the whole map
         r.setv({start: c - w / 2, end: c + w / 2});
       }
     }

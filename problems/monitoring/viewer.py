@@ -80,7 +80,8 @@ _CSS = """
 .ptr-readout .ptr-time { font-size: 15px; font-weight: 600; margin-bottom: 4px; }
 .ptr-readout .dim { color: #666; font-weight: 400; font-size: 12px; }
 .ptr-readout table { border-collapse: collapse; width: 100%; }
-.ptr-readout th { text-align: right; font-weight: 500; color: #555; border-bottom: 1px solid #ccc; padding: 1px 4px; }
+.ptr-readout th { text-align: right; font-weight: 500; color: #555; border-bottom: 1px solid #ccc; padding: 1px 4px;
+  white-space: nowrap; }
 .ptr-readout td { padding: 2px 4px; vertical-align: top; border-bottom: 1px solid #eee; }
 .ptr-readout td.x, .ptr-readout td.y, .ptr-readout td.v, .ptr-readout td.e { text-align: right;
   font-variant-numeric: tabular-nums; white-space: nowrap; }
@@ -342,6 +343,11 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     _, xy = _every(4, *u.polyline(slice(0, 2)))
     r = fmap.line(_a(xy[:, 0], 2), _a(xy[:, 1], 2), line_color=UGV_COLOR, line_width=2.2)
     items.append(("UGV path, integrated (18)", [r]))
+    gaps = np.flatnonzero(np.linalg.norm(u.defects[:, :2], axis=1) > 1.0)
+    if gaps.size:  # where an interval's integration does not reach the next node (a failed plan)
+        r = fmap.segment(x0=u.end[gaps, 0], y0=u.end[gaps, 1], x1=u.x_nodes[gaps + 1, 0], y1=u.x_nodes[gaps + 1, 1],
+                         line_color="#333", line_dash="dotted", line_width=2)
+        items.append(("gap: interval end to next node", [r]))
 
     window_nodes = {k for w in plan.get("windows") or () for k in range(int(w["k1"]), int(w["k2"]) + 1)}
     node_src = ColumnDataSource({
@@ -413,9 +419,12 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
         items.append(("check violations (click: go to its time)", [r_viol]))
 
     g0 = timeline.ugv_state(T0)
-    ugv_src = ColumnDataSource({"x": [g0[0]], "y": [g0[1]], "angle": [g0[2] - math.pi / 2]}, name="ugv_marker")
+    ugv_src = ColumnDataSource({"x": [g0[0]], "y": [g0[1]], "angle": [g0[2] - math.pi / 2], "carried": [""]},
+                               name="ugv_marker")
     r_ugv = fmap.scatter("x", "y", angle="angle", source=ugv_src, marker="triangle", size=20, fill_color=UGV_COLOR,
                          line_color="black", line_width=1.5)
+    fmap.text("x", "y", text="carried", source=ugv_src, x_offset=12, y_offset=-8, text_font_size="9pt",
+              text_color="#555")
     uav_src = ColumnDataSource({k: [] for k in ("x", "y", "color", "size", "width", "label", "phase", "uav", "alpha")},
                                name="uav_markers")
     r_uav = fmap.scatter("x", "y", source=uav_src, size="size", fill_color="color", line_color="black",

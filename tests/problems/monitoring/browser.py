@@ -80,16 +80,23 @@ class Page:
         return [u for u in self.requests if u != self.url]
 
 
-def open_file(browser: Any, path: Path, ready: str | None = "body[data-ptr-ready='1']") -> Page:
+def open_file(browser: Any, path: Path, ready: str | None = "body[data-ptr-ready='1']",
+              folder: bool = False) -> Page:
     """Open ``path`` (file://) in a new page, recording console, errors and requests; any request that is
-    not the file itself is recorded and aborted. Waits for ``ready`` (a CSS selector) if given."""
+    not the file itself (with ``folder``: not a file of its folder, for following links) is recorded and
+    aborted. Waits for ``ready`` (a CSS selector) if given."""
     page = browser.new_page(viewport=VIEWPORT)
     url = Path(path).resolve().as_uri()
+    prefix = Path(path).resolve().parent.as_uri() + "/"
     opened = Page(page, url)
+
+    def allowed(request_url: str) -> bool:
+        return request_url == url or (folder and request_url.startswith(prefix))
+
     page.on("console", lambda m: opened.console.append((m.type, m.text)))
     page.on("pageerror", lambda e: opened.errors.append(str(e)))
     page.on("request", lambda r: opened.requests.append(r.url))
-    page.route("**/*", lambda route: route.continue_() if route.request.url == url else route.abort())
+    page.route("**/*", lambda route: route.continue_() if allowed(route.request.url) else route.abort())
     page.goto(url)
     if ready:
         page.wait_for_selector(ready, state="attached", timeout=60_000)

@@ -83,3 +83,51 @@ def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -
     assert code == 0
     assert all(r["check_ok"] and r["violations"] == 0 for r in rows)
     assert "4/4 planned, converged and passed the check (100 %)" in out
+    # every scenario's files, and the index linking their viewers
+    index = (tmp_path / "index.html").read_text()
+    for seed in (1004, 1005, 1006, 1007):
+        folder = tmp_path / "scenarios" / f"seed-{seed}"
+        assert {p.name for p in folder.iterdir()} == {"scenario.toml", "plan.json", "mission.html"}
+        assert f"href='scenarios/seed-{seed}/mission.html'" in index
+        assert main(["check", str(folder / "scenario.toml"), str(folder / "plan.json")]) == 0
+    assert "4/4 scenarios planned, converged and passing" in index and "Still running" not in index
+
+
+def _task_with_files(seed: int) -> dict:
+    files = {"plan.json": "{}", "mission.html": f"<p>{seed}</p>"}
+    return {"seed": seed, "ok": seed != 6, "status": "converged", "check_ok": seed != 6, "T_f": 10.0 * seed,
+            "files": files}
+
+
+def test_files_of_a_task_go_to_on_files_not_into_the_result(tmp_path: Path) -> None:
+    seen: dict[int, dict] = {}
+    result = run_sweep([5, 6], task=_task_with_files, workers=1, on_files=lambda r, f: seen.setdefault(r.seed, f))
+    assert sorted(seen) == [5, 6] and seen[6]["mission.html"] == "<p>6</p>"
+    assert [r.T_f for r in result.rows] == [50.0, 60.0]
+    write_json(tmp_path / "sweep.json", result)
+    assert "files" not in json.loads((tmp_path / "sweep.json").read_text())["rows"][0]
+
+
+def test_sweep_files_index_grows_as_scenarios_finish(tmp_path: Path, capsys) -> None:
+    from problems.monitoring.sweep import SweepResult
+    from problems.monitoring.sweep_files import SweepFiles
+
+    files = SweepFiles(tmp_path, [7, 8, 9])
+    first = (tmp_path / "index.html").read_text()
+    assert "Still running or queued (3): 7, 8, 9" in first and "0/0" in first
+    row = SweepRow(seed=8, ok=True, status="converged", check_ok=True, T_f=123.4)
+    files.on_files(row, {"scenario.toml": "x = 1\n", "plan.json": "{}", "mission.html": "<p>8</p>"})
+    files.on_row(row)
+    failed = SweepRow(seed=7, ok=False, status="error", error="RuntimeError: boom <b>")
+    files.on_row(failed)  # an errored task has no files and no viewer
+    files.close()
+    assert "seed 8: ok" in capsys.readouterr().out
+    index = (tmp_path / "index.html").read_text()
+    assert "href='scenarios/seed-8/mission.html'" in index and "(1): 9" in index
+    assert "RuntimeError: boom &lt;b&gt;" in index and "seed-7" not in index
+    assert (tmp_path / "scenarios" / "seed-8" / "mission.html").read_text() == "<p>8</p>"
+    assert not [p for p in (tmp_path / "scenarios" / "seed-8").iterdir() if p.name.startswith(".")]
+    files.write_index(SweepResult([failed, row, SweepRow(seed=9, ok=True, status="converged", check_ok=True)], 12.0,
+                                  "local"))
+    final = (tmp_path / "index.html").read_text()
+    assert "2/3 scenarios" in final and "Still running" not in final and "12 s on local" in final

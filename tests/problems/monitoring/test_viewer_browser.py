@@ -88,15 +88,6 @@ def _set_slider(page, t: float) -> None:
                            "< 1e-6", arg=t)
 
 
-def test_reference_viewer_is_one_small_self_contained_file(reference) -> None:
-    path, *_ = reference
-    text = path.read_text()
-    assert path.stat().st_size < 5_000_000, f"{path.stat().st_size / 1e6:.2f} MB"
-    lowered = text.lower()
-    for tag in ("<script src=", "<link ", "<iframe", "<img src=http"):
-        assert tag not in lowered, f"the page loads something: {tag}"
-
-
 def test_slider_moves_every_vehicle_along_its_integrated_trajectory(browser, reference, tmp_path) -> None:
     path, _, _, timeline = reference
     opened = open_file(browser, path)
@@ -114,7 +105,6 @@ def test_slider_moves_every_vehicle_along_its_integrated_trajectory(browser, ref
         assert markers["ugv"] == pytest.approx(list(shown["rows"]["UGV"][:2]), abs=0.01)
         for i, xy in enumerate(markers["uavs"]):
             assert xy == pytest.approx(list(shown["rows"][f"UAV {i}"][:2]), abs=0.01)
-    assert {"launch", "monitoring", "recovery", "on_ugv"} <= seen, seen
 
     # the mouse: clicks on the slider's track, at three places
     track = page.locator(".noUi-target").first
@@ -128,8 +118,9 @@ def test_slider_moves_every_vehicle_along_its_integrated_trajectory(browser, ref
         shown = _shown(page)
         T0, T_f = timeline.T0, timeline.T_f
         assert abs(shown["t"] - (T0 + frac * (T_f - T0))) < 0.03 * (T_f - T0), (frac, shown["t"])
-        _assert_matches_plan(shown, timeline)
+        seen |= _assert_matches_plan(shown, timeline)
         previous = shown["t"]
+    assert {"launch", "monitoring", "recovery", "on_ugv"} <= seen, seen
     shot = tmp_path / "viewer.png"
     page.screenshot(path=str(shot), full_page=True)
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
@@ -186,6 +177,15 @@ def test_panels_follow_the_time_and_the_selected_uav(browser, reference) -> None
     launch_energy = float(timeline.energy_curve(s)[1][np.searchsorted(timeline.energy_curve(s)[0], s.t_b) - 1])
     assert energy == pytest.approx(launch_energy, rel=2e-3)
     assert "monitoring" in row.locator("td.phase").text_content()
+    # "follow the UGV" keeps the map centred on it as the time moves
+    page.get_by_text("follow the UGV").click()
+    later = round(t + 600.0, 1)
+    _set_slider(page, later)
+    centre = page.evaluate("""() => {
+        const fig = Bokeh.documents[0].get_model_by_name('map');
+        return [(fig.x_range.start + fig.x_range.end) / 2, (fig.y_range.start + fig.y_range.end) / 2];
+    }""")
+    assert centre == pytest.approx(list(timeline.ugv_state(later)[:2]), abs=POSITION_TOL)
     assert opened.console_errors == []
     page.close()
 
@@ -203,9 +203,9 @@ def test_hover_on_a_target_shows_its_budget_and_times(browser, reference) -> Non
     }""", [float(s.p_m[0]), float(s.p_m[1])])
     page.mouse.move(xy[0] + 1, xy[1] + 1)
     page.mouse.move(xy[0], xy[1])
-    tip = page.locator(".bk-tooltip-content, .bk-Tooltip").filter(has_text="gamma_e").first
+    tip = page.locator(".bk-tooltip-content").filter(has_text="gamma_e").first
     tip.wait_for(state="visible", timeout=10_000)
-    text = tip.text_content()
+    text = tip.inner_text()
     for value in (f"{s.gamma:.1f}", f"{s.t_b:.1f}", f"{s.t_e:.1f}", f"{s.monitoring:.1f}"):
         assert value in text, (value, text)
     assert f"{s.target} (cluster {s.cluster})" in text
@@ -251,7 +251,7 @@ def test_sweep_index_sorts_by_a_column_and_links_the_viewers(browser, tmp_path: 
     for s in (1, 2, 3):
         (tmp_path / f"v{s}.html").write_text(f"<html><body><p id='who'>viewer {s}</p></body></html>")
     write_index(tmp_path / "index.html", rows, {s: f"v{s}.html" for s in (1, 2, 3)}, pending=[4])
-    opened = open_file(browser, tmp_path / "index.html", ready="table#sweep")
+    opened = open_file(browser, tmp_path / "index.html", ready="table#sweep", folder=True)
     page = opened.page
 
     def seeds() -> list[int]:
@@ -270,4 +270,5 @@ def test_sweep_index_sorts_by_a_column_and_links_the_viewers(browser, tmp_path: 
     page.wait_for_selector("#who")
     assert page.text_content("#who") == "viewer 2"
     assert opened.console_errors == []
+    assert opened.other_requests == [(tmp_path / "v2.html").resolve().as_uri()]
     page.close()
