@@ -9,9 +9,10 @@
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
 sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
-figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a hidden folder and moved into
-place together once written (a failed or killed run leaves the previous
-outputs untouched). It ends with the independent check of the plan it wrote.
+figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a
+hidden folder and moved into place together once written (a failed or killed
+run leaves the previous outputs untouched). It ends with the independent check
+of the plan it wrote.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
@@ -174,9 +175,11 @@ def _sweep(args: argparse.Namespace) -> int:
         return 2
     seeds = list(range(args.seed, args.seed + args.count))
     files = SweepFiles(Path(args.out), seeds)
-    result = run_sweep(seeds, task=files.task, scheduler=args.scheduler, workers=args.workers,
-                       on_row=files.on_row, on_files=files.on_files)
-    files.close()
+    try:
+        result = run_sweep(seeds, task=files.task, scheduler=args.scheduler, workers=args.workers,
+                           on_row=files.on_row, on_files=files.on_files)
+    finally:
+        files.close()
     print(format_table(result))
     write_json(Path(args.out) / "sweep.json", result)
     files.write_index(result)
