@@ -14,19 +14,23 @@ class InputError(ValueError):
     """The scenario or the plan file cannot be read; the message says which and why."""
 
 
-def read_inputs(scenario_path: str | Path, plan_path: str | Path) -> tuple[Scenario, dict[str, Any]]:
-    """The validated scenario and the plan's JSON content, or ``InputError``."""
-    try:
-        scenario = load_scenario(scenario_path)
-    except ScenarioError as err:
-        raise InputError(str(err)) from None
+def read_plan_json(plan_path: str | Path) -> Any:
+    """The plan file's JSON content (not yet checked against the format), or ``InputError``."""
     path = Path(plan_path)
     try:
-        plan = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(f"{path}: no such plan file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read: {err}") from None
     except json.JSONDecodeError as err:
         raise InputError(f"{path}: not valid JSON: {err}") from None
-    return scenario, plan
+
+
+def read_inputs(scenario_path: str | Path, plan_path: str | Path) -> tuple[Scenario, dict[str, Any]]:
+    """The validated scenario and the plan's JSON content, or ``InputError``."""
+    try:
+        scenario = load_scenario(scenario_path)
+    except ScenarioError as err:
+        raise InputError(str(err)) from None
+    return scenario, read_plan_json(plan_path)

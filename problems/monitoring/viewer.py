@@ -94,6 +94,7 @@ _CSS = """
 .ptr-ok { background: #e3f4e1; border: 1px solid #8bc48a; }
 .ptr-fail { background: #fde4e4; border: 1px solid #e08a8a; }
 .ptr-none { background: #eee; border: 1px solid #bbb; }
+.ptr-verdict ul { max-height: 230px; overflow-y: auto; margin: 4px 0; }
 .ptr-verdict li { margin: 1px 0; }
 .ptr-verdict a { color: #a00; cursor: pointer; text-decoration: underline; }
 """
@@ -622,6 +623,25 @@ def _shipped_scenario(name: str) -> Path | None:
     return None
 
 
+def _default_scenario(plan_path: Path) -> Path:
+    """``scenario.toml`` beside the plan, else the shipped scenario of the plan's name; ``InputError``
+    naming the plan (unreadable) or the name (not shipped) otherwise."""
+    from problems.monitoring.inputs import InputError, read_plan_json
+
+    beside = plan_path.parent / "scenario.toml"
+    if beside.is_file():
+        return beside
+    plan = read_plan_json(plan_path)
+    name = plan.get("scenario") if isinstance(plan, dict) else None
+    if not isinstance(name, str):
+        raise InputError(f"{plan_path}: no scenario name in the plan (key 'scenario'); give it with --scenario")
+    found = _shipped_scenario(name)
+    if found is None:
+        raise InputError(f"{plan_path}: plan of scenario {name!r}: no scenario.toml beside it and no shipped "
+                         "scenario has that name; give it with --scenario")
+    return found
+
+
 def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, out: str | Path | None = None) -> int:
     """``ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]``: write the viewer page.
 
@@ -633,22 +653,9 @@ def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, ou
     from problems.monitoring.inputs import InputError, read_inputs
 
     plan_path = Path(plan_path)
-    if scenario_path is None:
-        beside = plan_path.parent / "scenario.toml"
-        if beside.is_file():
-            scenario_path = beside
-        else:
-            try:
-                name = json.loads(plan_path.read_text()).get("scenario")
-            except (OSError, ValueError, AttributeError):
-                name = None  # read_inputs below says what is wrong with the file
-            found = _shipped_scenario(name) if isinstance(name, str) else None
-            if found is None and isinstance(name, str):
-                print(f"error: {plan_path}: plan of scenario {name!r}: no shipped scenario has that name; "
-                      "give it with --scenario", file=sys.stderr)
-                return 2
-            scenario_path = found if found is not None else "<none>"
     try:
+        if scenario_path is None:
+            scenario_path = _default_scenario(plan_path)
         scenario, plan = read_inputs(scenario_path, plan_path)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -665,7 +672,7 @@ def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, ou
     try:
         write_viewer(target, scenario, plan, report)
     except (ValueError, KeyError, IndexError, TypeError) as err:
-        print(f"error: {plan_path}: cannot show the plan: {err}", file=sys.stderr)
+        print(f"error: {plan_path}: cannot show the plan: {err!r}", file=sys.stderr)
         return 2
     verdict = "passes the check" if report.ok else f"FAILS the check ({len(report.violations)} violations, shown)"
     print(f"Wrote {target} ({target.stat().st_size / 1e6:.2f} MB); the plan {verdict}")

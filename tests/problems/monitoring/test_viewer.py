@@ -141,3 +141,24 @@ def test_view_without_scenario_needs_a_known_name(files, capsys) -> None:
     err = capsys.readouterr().err
     assert "'check-test'" in err and "--scenario" in err
     assert not (plan_file.parent / "mission.html").exists()
+
+
+def test_view_without_scenario_reports_an_unreadable_plan_first(tmp_path, capsys) -> None:
+    assert main(["view", str(tmp_path / "none.json")]) == 2
+    err = capsys.readouterr().err
+    assert "no such plan file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_view_finds_the_shipped_scenario_of_the_plans_name(tmp_path, capsys) -> None:
+    # a plan of the reference scenario that the check rejects (no sorties, a short mesh): still shown
+    plan = {"format": "ptr-mission-plan/1", "scenario": "paper-case-study", "status": "failed", "T_f": 10.0,
+            "reachable_set": {"K": [[0.0] * 4] * 2, "P_c": np.eye(4).tolist(), "P_e": np.eye(4).tolist(),
+                              "T_rec": 1.0},
+            "ugv": {"t": [0.0, 10.0], "x": [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]], "u": [[0.0, 0.0]] * 2},
+            "windows": [], "sorties": [], "solver": {"ugv": {"iterations": 0, "converged": False, "time_s": 0.0,
+                                                            "compile_s": 0.0}}}
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    assert main(["view", str(tmp_path / "plan.json")]) == 0
+    assert "FAILS the check" in capsys.readouterr().out
+    text = (tmp_path / "mission.html").read_text()
+    assert "data-verdict='FAILED'" in text and "no sortie serves it" in text
