@@ -136,6 +136,9 @@ class Settings:
     subproblem_retries: int = 2
     sparse_jacobians: bool = True
     direct_rows: bool = True
+    curvature: bool = False
+    curvature_global: bool = False
+    penalty_al: bool = False
     rk4_substeps: int = 10
     solver: ConvexSolver = ConvexSolver.CLARABEL
     solver_options: Mapping[str, Any] = field(default_factory=dict)
@@ -170,7 +173,7 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float in (0, 1), got {value!r}")
         if not (_is_real(self.tr_model_error) and self.tr_model_error > 0):
             raise ValueError(f"Settings.tr_model_error must be a float > 0, got {self.tr_model_error!r}")
-        for name in ("adapt_w_tr", "tr_inputs_by_interval", "sparse_jacobians", "direct_rows"):
+        for name in ("adapt_w_tr", "tr_inputs_by_interval", "sparse_jacobians", "direct_rows", "curvature"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):
@@ -188,7 +191,7 @@ class Settings:
 #: convex problem, its penalties and the discretization); the others only steer
 #: the loop and may change per solve (``Solver.solve(settings=...)``).
 COMPILED_FIELDS = ("w_vc", "w_vb", "rk4_substeps", "solver", "solver_options", "sparse_jacobians",
-                   "direct_rows")
+                   "direct_rows", "curvature")
 
 
 def _is_real(value: object) -> bool:

@@ -119,15 +119,16 @@ class Subproblem:
         self.nu_vc = cp.Variable(N * nx, name="virtual_control")
         self.extra = {name: cp.Variable(shape, name=name) for name, shape in problem.extra_variables.items()}
 
-        # Reference (scaled), premultiplied by sqrt(w_tr) so that the trust-region
-        # weight can change without a product of two parameters (DPP).
+        # Reference (scaled), premultiplied by the square root of each entry's
+        # trust-region weight, so that the weights can change without a product
+        # of two parameters (DPP).
         self.sqrt_w_tr = cp.Parameter(nonneg=True, name="sqrt_w_tr", value=np.sqrt(settings.w_tr))
+        self.sqrt_w_x = cp.Parameter((N + 1, nx), nonneg=True, name="sqrt_w_x")
+        self.sqrt_w_u = cp.Parameter((N + 1, nu), nonneg=True, name="sqrt_w_u")
+        self.sqrt_w_s = cp.Parameter(N, nonneg=True, name="sqrt_w_s")
+        self.sqrt_w_p = cp.Parameter(n_p, nonneg=True, name="sqrt_w_p") if n_p else None
         self.Xw_ref = cp.Parameter((N + 1, nx), name="x_hat_ref_w")
         self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
-        # sqrt of the trust-region weight of each node's input (w_tr, or
-        # w_tr times a per-node factor with Settings.tr_inputs_by_interval).
-        self.sqrt_w_u = cp.Parameter((N + 1, nu), nonneg=True, name="sqrt_w_u",
-                                     value=np.full((N + 1, nu), np.sqrt(settings.w_tr)))
         self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
         self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
 
@@ -194,6 +195,8 @@ class Subproblem:
             return Columns(name, active if active.size else np.arange(1), len(labels), labels)
 
         constraints: list = []
+        #: Index in ``constraints`` of each row block's CVXPY constraint (parameter path), by block name.
+        self.row_constraints: dict[str, int] = {}
         # Dynamics (eq. 23) with virtual control.
         self.dyn_cols = columns("dynamics", [m.dyn_coeff for m in samples], z_labels)
         rows = np.repeat(np.arange(N), nx)
@@ -207,6 +210,7 @@ class Subproblem:
         else:
             self.dyn_coeff = cp.Parameter((N * nx, self.dyn_cols.active.size), name="dyn_coeff")
             self.dyn_offset = cp.Parameter(N * nx, name="dyn_offset")
+            self.row_constraints["dynamics"] = len(constraints)
             constraints.append(
                 cp.sum(cp.multiply(self.dyn_coeff, Z[rows][:, self.dyn_cols.active]), axis=1) + self.dyn_offset
                 + self.nu_vc
@@ -218,6 +222,7 @@ class Subproblem:
         # Each group is (parameter G, parameter g0, which Model field, index).
         self.con_groups: list[tuple[cp.Parameter, cp.Parameter, str, int, Columns]] = []
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
+        self.buffer_names: list[str] = []
         for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self._output_sizes(), strict=True)):
             parts = []
             if con.on_nodes:
@@ -247,6 +252,7 @@ class Subproblem:
                     G = cp.Parameter((R, cols.active.size), name=f"G_{con.name}_{tag}")
                     g0 = cp.Parameter(R, name=f"g0_{con.name}_{tag}")
                     lin = cp.sum(cp.multiply(G, V[block_rows][:, cols.active]), axis=1) + g0
+                    self.row_constraints[f"{con.name} ({tag})"] = len(constraints)
                     if inequality:
                         zeta = cp.Variable(R, nonneg=True, name=f"buffer_{con.name}_{tag}")
                         constraints.append(lin <= zeta)
@@ -255,6 +261,7 @@ class Subproblem:
                         constraints.append(lin == zeta)
                 self.con_groups.append((G, g0, field_name, i, cols))
                 self.buffers.append((zeta, con.kind))
+                self.buffer_names.append(f"{con.name} ({tag})")
 
         # Bounds, boundary values, time mesh.
         constraints += _scaled_bounds(self.Xh, problem.x_bounds, (N + 1, nx), sc.x_scale, sc.x_center)
@@ -294,22 +301,80 @@ class Subproblem:
             self.cost_cols.append(cols)
             self.cost_coeff.append(Gc)
             self.cost_offset.append(c0)
+        # Curvature of the Lagrangian (ptr.curvature): rows r = R_k (z_hat_k - z_hat_ref_k),
+        # with 0.5 ||r||^2 in the objective.
+        self.curvature_blocks: list[tuple[str, cp.Variable, Values | cp.Parameter, Values | cp.Parameter,
+                                          np.ndarray]] = []
+        curvature_terms = []
+        if settings.curvature:
+            interval_support = [self.dyn_cols.active] + [
+                cols.active for _, _, field_name, _, cols in self.con_groups if field_name == "interval_constraints"]
+            node_support = [cols.active for _, _, field_name, _, cols in self.con_groups
+                            if field_name == "constraints"]
+            node_support += [cols.active for cols in self.cost_cols]
+            for tag, V, support, n_blocks in (("intervals", Z, interval_support, N),
+                                              ("nodes", Zn, node_support, N + 1)):
+                if not support:
+                    continue
+                act = np.unique(np.concatenate(support))
+                R = n_blocks * act.size
+                block_rows = np.repeat(np.arange(n_blocks), act.size)
+                r = cp.Variable(R, name=f"curvature_{tag}")
+                if self.direct:
+                    coeff, offset = Values((R, act.size), f"R_{tag}"), Values((R,), f"r0_{tag}")
+                    slot, flat = refs(V, block_rows, act)
+                    blocks.append(RowBlock(f"curvature ({tag})", True, coeff, offset, ref_vars, slot, flat,
+                                           [(r, np.arange(R), -1.0)]))
+                else:
+                    coeff = cp.Parameter((R, act.size), name=f"R_{tag}")
+                    offset = cp.Parameter(R, name=f"r0_{tag}")
+                    constraints.append(
+                        r == cp.sum(cp.multiply(coeff, V[block_rows][:, act]), axis=1) + offset)
+                self.curvature_blocks.append((tag, r, coeff, offset, act))
+                curvature_terms.append(0.5 * cp.sum_squares(r))
+        if getattr(settings, "curvature_global", False):
+            sizes = [(N + 1) * nx, (N + 1) * nu, N, n_p]
+            n_g = sum(sizes)
+            slot = np.concatenate([np.full(n, i) for i, n in enumerate(sizes)])
+            flat = np.concatenate([np.arange(n) for n in sizes])
+            slot, flat = np.tile(slot, (n_g, 1)), np.tile(flat, (n_g, 1))
+            r = cp.Variable(n_g, name="curvature_global")
+            coeff, offset = Values((n_g, n_g), "R_global"), Values((n_g,), "r0_global")
+            blocks.append(RowBlock("curvature (global)", True, coeff, offset, ref_vars, slot, flat,
+                                   [(r, np.arange(n_g), -1.0)]))
+            self.curvature_global = (r, coeff, offset)
+            curvature_terms.append(0.5 * cp.sum_squares(r))
+
         self.convex_cost_expr = convex_cost
         self.cost_expr = convex_cost + lin_cost
         self.vc_expr = cp.norm1(self.nu_vc)
         vb_terms = [cp.sum(z) if kind is ConstraintKind.INEQUALITY else cp.norm1(z) for z, kind in self.buffers]
         self.vb_expr = cp.sum(cp.hstack(vb_terms)) if vb_terms else cp.Constant(0.0)
-        w = self.sqrt_w_tr
         tr_terms = [
-            cp.sum_squares(w * self.Xh - self.Xw_ref),
+            cp.sum_squares(cp.multiply(self.sqrt_w_x, self.Xh) - self.Xw_ref),
             cp.sum_squares(cp.multiply(self.sqrt_w_u, self.Uh) - self.Uw_ref),
         ]
         if problem.time_mode is not TimeMode.FIXED:
-            tr_terms.append(cp.sum_squares(w * self.sh - self.sw_ref))
+            tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_s, self.sh) - self.sw_ref))
         if n_p:
-            tr_terms.append(cp.sum_squares(w * self.ph - self.pw_ref))
+            tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_p, self.ph) - self.pw_ref))
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])
-        objective = self.cost_expr + settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr + self.tr_expr
+        penalty = settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr
+        if getattr(settings, "penalty_al", False):
+            # Augmented-Lagrangian penalty of the virtual control and buffers:
+            # lam . v + (w / 2) ||v||^2 per block, lam a parameter, w a scalar parameter.
+            self.al_w = cp.Parameter(nonneg=True, name="al_w", value=1.0)
+            self.al_lam: dict[str, cp.Parameter] = {}
+            terms = []
+            for name, var in [("dynamics", self.nu_vc)] + [
+                    (f"{n}", z) for n, (z, _k) in zip(self.buffer_names, self.buffers, strict=True)]:
+                lam = cp.Parameter(var.size, name=f"lam_{name}", value=np.zeros(var.size))
+                self.al_lam[name] = lam
+                terms.append(lam @ var + 0.5 * self.al_w * cp.sum_squares(var))
+            penalty = cp.sum(cp.hstack(terms)) if len(terms) > 1 else terms[0]
+        self.penalty_expr = penalty
+        objective = (self.cost_expr + penalty + self.tr_expr
+                     + sum(curvature_terms, cp.Constant(0.0)))
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
         self.rows = DirectRows(blocks) if self.direct else None
         if not self.cvx.is_dpp():
@@ -396,19 +461,50 @@ class Subproblem:
         sh_ref: np.ndarray,
         ph_ref: np.ndarray,
         u_weight: np.ndarray | None = None,
+        metric: tuple[np.ndarray, ...] | None = None,
     ) -> None:
-        """Set the trust-region weight and centre (scaled reference)."""
-        w = float(np.sqrt(w_tr))
-        self.sqrt_w_tr.value = w
-        self.Xw_ref.value = w * Xh_ref
-        wu = np.full(Uh_ref.shape, w)
+        """Set the trust region's weights and centre (scaled reference): ``w_tr``
+        times the identity, ``u_weight[N+1]`` multiplying each node's input
+        weight, plus ``metric = (Wx[N+1, nx], Wu[N+1, nu], Ws[N], Wp[np])``
+        per-entry weights when given."""
+        shapes = (Xh_ref.shape, Uh_ref.shape, sh_ref.shape, ph_ref.shape)
+        W = [np.full(shape, float(w_tr)) for shape in shapes]
         if u_weight is not None:
-            wu = wu * np.sqrt(np.asarray(u_weight, float))[:, None]
-        self.sqrt_w_u.value = wu
-        self.Uw_ref.value = wu * Uh_ref
-        self.sw_ref.value = w * sh_ref
-        if self.pw_ref is not None:
-            self.pw_ref.value = w * ph_ref
+            W[1] = W[1] * np.asarray(u_weight, float)[:, None]
+        if metric is not None:
+            W = [a + np.asarray(m, float) for a, m in zip(W, metric, strict=True)]
+        self.sqrt_w_tr.value = float(np.sqrt(w_tr))
+        for param, ref_param, weight, ref in zip(
+            (self.sqrt_w_x, self.sqrt_w_u, self.sqrt_w_s, self.sqrt_w_p),
+            (self.Xw_ref, self.Uw_ref, self.sw_ref, self.pw_ref), W, (Xh_ref, Uh_ref, sh_ref, ph_ref), strict=True,
+        ):
+            if param is None:
+                continue
+            root = np.sqrt(weight)
+            param.value = root
+            ref_param.value = root * ref
+
+    def set_curvature(self, factors: dict[str, np.ndarray], Zh_ref: dict[str, np.ndarray]) -> None:
+        """Load the curvature rows: ``factors[tag][n_blocks, a, a]`` (``R_k``) and
+        the scaled packed reference ``Zh_ref[tag][n_blocks, width]`` they are centred on."""
+        for tag, _r, coeff, offset, act in self.curvature_blocks:
+            R = np.asarray(factors[tag], float)
+            n, a, _ = R.shape
+            coeff.value = R.reshape(n * a, a)
+            offset.value = -np.einsum("kij,kj->ki", R, Zh_ref[tag][:, act]).reshape(n * a)
+
+    def duals(self) -> dict[str, np.ndarray]:
+        """Multipliers of the last solve's linearization rows by block name, with the
+        Lagrangian ``objective + y . row`` (rows ``= 0`` or ``<= 0``)."""
+        if self.rows is not None:
+            return dict(self.row_duals)
+        out = {}
+        for name, index in self.row_constraints.items():
+            con = self.cvx.constraints[index]
+            value = np.asarray(con.dual_value, float).ravel()
+            # CVXPY: ``lhs == rhs`` and ``lhs <= rhs`` carry y with ``+ y (lhs - rhs)``.
+            out[name] = value
+        return out
 
     def _solve_direct(self) -> None:
         """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
@@ -434,6 +530,13 @@ class Subproblem:
             sol = clarabel.DefaultSolver(P, q, A_all, b_all, cones, self._clarabel_settings).solve()
         except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)
             raise cp.error.SolverError(str(err)) from err
+        # The direct rows' duals (Lagrangian + y . row), by block name.
+        z_all = np.asarray(sol.z)
+        starts = {True: 0, False: n_zero}
+        self.row_duals = {}
+        for b in self.rows.blocks:
+            self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
+            starts[b.equality] += b.rows
         # CVXPY's duals: its own rows only.
         keep = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
         ours = SimpleNamespace(
