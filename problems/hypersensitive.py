@@ -19,7 +19,6 @@ used here, which the zoo compares with. ``problems/zoo.py`` records both.
 from __future__ import annotations
 
 import cvxpy as cp
-import jax.numpy as jnp
 import numpy as np
 
 import ptr

@@ -1,0 +1,57 @@
+"""The problem zoo (project issue 13): every zoo problem, solved from the default settings,
+must converge to its certified optimum, and its answer must survive an independent
+re-integration and constraint check.
+
+This is the acceptance test of issue 13: no case is marked xfail and nothing
+is tuned per case. A failure here says which problem today's core cannot solve
+from its defaults, and how (the message gives the status, the iterations and
+the error).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptr
+from benchmarks.zoo_checks import constraint_violations, recomputed_cost
+from problems.zoo import CASES
+from tests.conftest import assert_reintegration_matches
+
+TOLERANCE = 5e-3  # relative to the certified optimum (issue 13)
+FEASIBILITY = 1e-6  # relative to each bound's size
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_zoo_case_converges_to_its_certified_optimum(case) -> None:
+    problem = case.problem()
+    result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
+    cost = recomputed_cost(problem, result)
+    error = case.relative_error(cost)
+    summary = (f"{case.name}: {result.status.label} after {result.iterations} iterations, cost {cost:.9g}, "
+               f"certified {case.optimum:.9g}, relative error {error:.2e}")
+    assert result.converged, summary
+    assert error <= TOLERANCE, summary
+    assert_reintegration_matches(problem, result)
+    worst = constraint_violations(problem, result)
+    if case.violations is not None:
+        worst.update(case.violations(result, **case.kwargs))
+    bad = {k: v for k, v in worst.items() if v > FEASIBILITY}
+    assert not bad, f"{summary}; violated: {bad}"
+
+
+def test_every_case_is_certified() -> None:
+    """Every case has a finite certified optimum and says how it was certified."""
+    assert len(CASES) >= 22
+    assert len({c.name for c in CASES}) == len(CASES)
+    for case in CASES:
+        assert np.isfinite(case.optimum), case.name
+        assert case.continuous is None or np.isfinite(case.continuous), case.name
+        assert case.certificate, case.name
+
+
+def test_every_family_is_registered_by_entry_point() -> None:
+    from importlib.metadata import entry_points
+
+    names = {ep.name for ep in entry_points(group="ptr.problems")}
+    assert {c.family for c in CASES} <= names
