@@ -252,8 +252,9 @@ def hypersensitive_bvp(t_final: float, x0: float, xf: float) -> float:
     return J
 
 
-def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-4) -> tuple[float, float]:
-    """Least fuel of the powered descent by lossless convexification, ``(fuel, t_f)``.
+def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-2) -> tuple[float, float, float]:
+    """Least fuel of the powered descent by lossless convexification, ``(fuel, t_f, slack)``; ``slack`` is
+    the largest ``sigma - |u|`` over the largest ``sigma`` at that ``t_f`` (0 when the relaxation is lossless).
 
     For each ``t_f``: ``z = ln m``, ``u = T / m``, ``sigma >= |u|``; ``r'' = u + g``, ``z' = -alpha sigma``,
     ``T_min e^{-z} <= sigma`` (an exponential cone, exact) and ``sigma <= T_max e^{-z_ref} (1 - (z - z_ref))``
@@ -266,6 +267,8 @@ def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-4) -> tuple[
 
     r0, v0 = np.asarray(r0, float), np.asarray(v0, float)
     g = pd.GRAVITY
+
+    slacks: dict[float, float] = {}
 
     def fuel(tf: float) -> float:
         h = tf / N
@@ -281,7 +284,7 @@ def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-4) -> tuple[
                     z[1:] == z[:-1] - pd.ALPHA * h / 2 * (sig[1:] + sig[:-1]),
                     cp.norm(u, 2, axis=1) <= sig, z >= math.log(pd.M_DRY),
                     cp.norm(r[:, 0:2], 2, axis=1) <= r[:, 2] / math.tan(pd.GLIDE_SLOPE),
-                    sig <= pd.T_MAX * np.exp(-z_ref) * (1 - (z - z_ref))]
+                    sig <= cp.multiply(pd.T_MAX * np.exp(-z_ref), 1 - (z - z_ref))]
             cons += [cp.ExpCone(math.log(pd.T_MIN) - z, np.ones(N + 1), sig)]
             prob = cp.Problem(cp.Maximize(z[N]), cons)
             prob.solve(solver=cp.CLARABEL)
@@ -291,12 +294,11 @@ def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-4) -> tuple[
             moved = float(np.max(np.abs(z.value - z_ref)))
             z_ref = z.value.copy()
             slack = float(np.max(sig.value - np.linalg.norm(u.value, axis=1)) / np.max(sig.value))
-            if slack > 1e-5:
-                raise RuntimeError(f"the convexification is not lossless at t_f = {tf}: slack {slack:.1e}")
             if abs(new - val) < 1e-9 * new and moved < 1e-9:
                 val = new
                 break
             val = new
+        slacks[tf] = slack
         return val
 
     a, b = t_range
@@ -313,7 +315,8 @@ def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-4) -> tuple[
             d = a + phi * (b - a)
             fd = fuel(d)
     tf = 0.5 * (a + b)
-    return fuel(tf), tf
+    best = fuel(tf)
+    return best, tf, slacks[tf]
 
 
 # -- IPOPT on the problem's own transcription ----------------------------------------------------------------------

@@ -22,9 +22,10 @@ Certified optima (:func:`optimal_time`), the cycloid ``x = r (phi - sin phi)``,
 * end free on the line ``x = x1``: transversality makes the path horizontal
   there, ``phi = pi``, so ``r = x1 / pi`` and ``T* = pi sqrt(r / g) = sqrt(pi x1 / g)``.
 
-Discretization: with the shared (uniform) mesh the FOH discretization error of
-the optimal time on ``N = 40`` is below 1e-4 relative (``benchmarks/zoo_optima.py``
-gives the IPOPT optimum of this very transcription for each case).
+Discretization: along the cycloid the path angle grows linearly in time, so
+a first-order hold on a uniform mesh represents the optimal input exactly;
+IPOPT on this very transcription (``benchmarks/zoo_certify.py``) reaches the
+closed form to 1e-12 on ``N = 40``.
 """
 
 from __future__ import annotations

@@ -18,16 +18,19 @@ Certified optima (:func:`optimal_time`):
   brake, ``T* = d / v_max + v_max / u_max`` (when ``d >= v_max^2 / u_max``);
 * order 3, rest to rest over ``d``: ``+1, -1, +1`` over quarters, halves,
   quarters, ``d = T^3 / 32``, ``T* = (32 d)^(1/3)``;
-* any other start: none in closed form here; ``benchmarks/zoo_certify.py``
-  certifies those by bisection on ``T`` over the exact linear discretization
-  (a linear program per ``T``), on a fine mesh (the continuous optimum) and on
-  this problem's own mesh (the discrete one).
+* any other start (order 3 here): bang-bang with two switches (Feldbaum); the
+  three arc durations are solved from the end condition by root finding in
+  ``benchmarks/zoo_certify.py`` and recorded in ``problems/zoo.py``.
 
 Discretization: the optimal input jumps at switch times that a uniform mesh
-does not hit, so the discrete optimum lies above ``T*``. On ``N = 40`` the
-gap is 0.1 - 0.4 % (``benchmarks/zoo_optima.py`` records, per case, both the
-continuous and the discrete optimum of this mesh, each certified by the
-linear-programming bisection; the zoo compares with the discrete one).
+does not hit, so on the shared (uniform) mesh the discrete optimum lies above
+``T*``: by 0.02 - 0.11 % on ``N = 40`` for the zoo's starts. The zoo compares
+with the discrete optimum, which ``benchmarks/zoo_certify.py`` certifies by
+bisection on ``T`` over linear programs on the exact discretization (RK4 is
+exact here: the state is a polynomial of degree at most 4 under a linear
+input). With ``time_mode=FREE_PER_INTERVAL`` the durations may shrink to 0,
+zero-length intervals can hold the switches, and the discrete optimum is
+``T*`` itself.
 """
 
 from __future__ import annotations

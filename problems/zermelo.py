@@ -23,9 +23,13 @@ Certified optima (:func:`optimal_time`):
   ``theta' = shear cos(theta)^2``. The two unknowns ``(theta(0), T)`` are
   found by shooting with SciPy (``benchmarks/zoo_certify.py``) and recorded
   in ``problems/zoo.py``; its closed-form path (Bryson & Ho's ``y`` and ``x``
-  as functions of ``theta``) checks the shooting. The FOH discretization
-  error of ``T*`` on ``N = 40`` is below 1e-5 relative (IPOPT on this
-  transcription).
+  as functions of ``theta``) checks the shooting.
+
+Discretization (IPOPT on this transcription, ``N = 40``): with the angle the
+discrete optimum is ``T*`` to 1e-9. With the vector, the first-order hold
+between two unit vectors is a chord, shorter than 1, so the boat is a little
+slower between the nodes wherever the heading turns: in the shear current the
+discrete optimum is 1.0e-4 above ``T*``, and the zoo compares with it.
 
 Guess: the straight line at the still-water speed, heading at the goal.
 """

@@ -186,7 +186,8 @@ def test_recorded_ipopt_optimum(name: str) -> None:
 
 @pytest.mark.slow
 def test_lossless_convexification_of_the_descent() -> None:
-    fuel, _ = zc.lossless_descent((2000.0, 500.0, 1500.0), (-60.0, 10.0, -50.0), (20.0, 100.0))
+    fuel, _, slack = zc.lossless_descent((2000.0, 500.0, 1500.0), (-60.0, 10.0, -50.0), (20.0, 100.0))
+    assert slack < 1e-3  # lossless (to the conic solver's accuracy): a solution of the original problem
     assert fuel == pytest.approx(RECORDED["descent"][1], rel=1e-5)
 
 

@@ -30,14 +30,17 @@ def test_zoo_case_converges_to_its_certified_optimum(case) -> None:
     error = case.relative_error(cost)
     summary = (f"{case.name}: {result.status.label} after {result.iterations} iterations, cost {cost:.9g}, "
                f"certified {case.optimum:.9g}, relative error {error:.2e}")
-    assert result.converged, summary
-    assert error <= TOLERANCE, summary
+    if not result.converged:
+        pytest.fail(summary)
+    if error > TOLERANCE:
+        pytest.fail(summary)
     assert_reintegration_matches(problem, result)
     worst = constraint_violations(problem, result)
     if case.violations is not None:
         worst.update(case.violations(result, **case.kwargs))
     bad = {k: v for k, v in worst.items() if v > FEASIBILITY}
-    assert not bad, f"{summary}; violated: {bad}"
+    if bad:
+        pytest.fail(f"{summary}; violated: {bad}")
 
 
 def test_every_case_is_certified() -> None:
