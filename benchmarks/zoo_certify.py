@@ -553,7 +553,8 @@ def case_certifiers(case, fine: int) -> dict[str, Callable[[], object]]:
             kw.get("r0", (2000.0, 500.0, 1500.0)), kw.get("v0", (-60.0, 10.0, -50.0)), kw.get("t_range", (20., 100.)))
     if fam not in ("zoo_integrator_chain", "zoo_bryson_denham", "zoo_linear_quadratic"):
         found["ipopt_same_mesh"] = lambda: ipopt_optimum(fam, kw)
-        found["ipopt_fine_mesh"] = lambda: ipopt_optimum(fam, {**kw, "N": N * fine}, starts=2)
+        if fine > 1:
+            found["ipopt_fine_mesh"] = lambda: ipopt_optimum(fam, {**kw, "N": N * fine}, starts=2)
     return found
 
 
@@ -563,7 +564,8 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", default=None, help="comma-separated case names (default: all)")
-    parser.add_argument("--fine", type=int, default=5, help="the fine mesh has this many times more intervals")
+    parser.add_argument("--fine", type=int, default=5,
+                        help="the fine mesh has this many times more intervals (IPOPT's fine mesh: 1 skips it)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/zoo_certificates.json")
     args = parser.parse_args()
     names = set(args.only.split(",")) if args.only else None

@@ -18,9 +18,9 @@ the tangent from ``a``, the arc, and the tangent to ``b``:
 ``L = sqrt(|a-o|^2 - R^2) + sqrt(|b-o|^2 - R^2) + R (angle(a-o, b-o) -
 acos(R/|a-o|) - acos(R/|b-o|))`` on the side the center leans away from, and
 ``T* = L / v_max``. The nodes of a uniform mesh cut the arc into chords and
-the constraint holds at 3 points of each: the discrete optimum lies within
-about 1e-4 of ``T*`` on ``N = 40`` (``benchmarks/zoo_certify.py``: IPOPT on
-this transcription).
+the constraint holds at 3 points of each: the discrete optimum is 2.0e-4
+above ``T*`` on ``N = 40`` (``benchmarks/zoo_certify.py``: IPOPT on this
+transcription); the zoo compares with the discrete one.
 """
 
 from __future__ import annotations

@@ -13,7 +13,10 @@ Certified optimum: no closed form. The first-order conditions
 are a two-point boundary-value problem that ``benchmarks/zoo_certify.py``
 solves with ``scipy.integrate.solve_bvp`` to 1e-10 (the continuous optimum);
 CasADi + IPOPT on this very transcription gives the optimum of the mesh
-used here, which the zoo compares with. ``problems/zoo.py`` records both.
+used here, which the zoo compares with. ``problems/zoo.py`` records both:
+on ``N = 40`` the discrete optimum is 1.4 % above the continuous one (the
+trapezoidal sum over the steep final layer), so this case is certified on
+its own discretization.
 """
 
 from __future__ import annotations

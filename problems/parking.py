@@ -20,7 +20,10 @@ of ``v_max`` plus the time to reach it), bounds as boxes, a uniform mesh.
 Certified optimum: no closed form. ``benchmarks/zoo_certify.py`` solves this
 same transcription (same ``N``, same RK4) with CasADi + IPOPT from several
 starts, and the same problem on a mesh 5 times finer for the continuous
-optimum; ``problems/zoo.py`` records both (the zoo compares with the former).
+optimum; ``problems/zoo.py`` records both (the zoo compares with the former:
+on ``N = 40`` it is 0.3 % above the fine mesh's, the price of switching the
+bang-bang acceleration on a uniform mesh). One of IPOPT's four starts ends in a
+local optimum 9.5 % slower: the problem has several.
 """
 
 from __future__ import annotations

@@ -224,14 +224,14 @@ RECORDED: dict[str, Any] = {
     "zermelo_shear_continuous": 7.2877619072773525,
     "bryson_denham": {"1_9": 3.999881498141873, "1_7": 3.111101274433506, "0p2": 2.2399999999979374, "0p3": 2.0},
     "parking": (5.947823462361799, 5.929688917432689),
-    "descent": (math.nan, math.nan),
-    "orbit": (math.nan, math.nan),
-    "disk": math.nan,
-    "dubins": math.nan,
+    "descent": (182.42941289126998, 182.71229284846368),
+    "orbit": (-1.524522765980216, -1.5251459261654259),
+    "disk": 10.590095209570784,
+    "dubins": 7.26469779481143,
     "lq": {"oscillator_min_energy": 2.552966646320578, "unstable_riccati": 9.178428322033957},
-    "hypersensitive": (math.nan, math.nan),
-    "goddard": (math.nan, math.nan),
-    "tangent": (math.nan, math.nan),
+    "hypersensitive": (3.408183217392593, 3.3619627683327264),
+    "goddard": (-1.0128364757800332, -1.0128369063071225),
+    "tangent": (366.9796992988608, 366.9796992984627),
 }
 
 CASES: tuple[ZooCase, ...] = _cases()

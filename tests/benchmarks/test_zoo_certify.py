@@ -203,3 +203,34 @@ def test_linear_tangent_shooting() -> None:
 def test_shear_zermelo_shooting() -> None:
     T, _ = zc.shear_zermelo((0.0, 0.0), (6.0, 2.0), 0.25)
     assert T == pytest.approx(RECORDED["zermelo_shear_continuous"], rel=1e-8)
+
+
+# -- the benchmark's own machinery ---------------------------------------------------------------------------------
+
+def test_zoo_benchmark_row_and_table(tmp_path) -> None:
+    """One cheap case through ``benchmarks.zoo``: the row's numbers and the markdown table."""
+    from benchmarks import zoo as bench
+
+    row = bench.run_case(by_name("bryson_denham_l0p3"), repeats=1)
+    assert row["status"] == "converged" and row["passes"]
+    assert row["cost"] == pytest.approx(2.0, rel=1e-9) and row["relative_error"] < 1e-9
+    failing = {**row, "case": "made_up", "status": "max_iterations", "passes": False}
+    text = bench.markdown([row, failing])
+    assert "| bryson_denham_l0p3 | converged |" in text and "| made_up | max_iterations |" in text
+    assert "1 of 2 pass" in text
+
+
+def test_constraint_check_catches_a_violation() -> None:
+    """The independent constraint check is not vacuous: a trajectory pushed over a bound is reported."""
+    import ptr
+    from benchmarks.zoo_checks import constraint_violations
+
+    case = by_name("bryson_denham_l1_9")
+    problem = case.problem()
+    g = problem.guess(problem.constant_values())  # the unconstrained parabola: x reaches 1/4 > 1/9
+    fake = ptr.Result(status=ptr.Status.CONVERGED, message="", X=g.X, U=g.U, s=g.s, p=g.p, extra={},
+                      t=np.concatenate([[0.0], np.cumsum(g.s)]), cost=0.0, iterations=0, history=(), timings={},
+                      defect=0.0, violation=0.0)
+    worst = constraint_violations(problem, fake)
+    assert worst["x_bounds"] == pytest.approx(0.25 - 1.0 / 9.0, rel=1e-6)
+    assert worst["initial_state"] == 0.0 and worst["final_state"] == 0.0
