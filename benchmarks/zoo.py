@@ -55,6 +55,7 @@ def run_case(case, repeats: int) -> dict:
         "case": case.name, "family": case.family, "status": result.status.label, "iterations": result.iterations,
         "cost": cost, "optimum": case.optimum, "continuous": case.continuous, "relative_error": error,
         "reintegration": reint, "max_violation": worst, "passes": passed,
+        "defect": result.defect, "solver_violation": result.violation, "tf": result.tf,
         "first_solve_s": first.timings["total"], "warm_solve_s": statistics.median(times), "build_s": build,
         "compile_jit_s": solver.compile_times["jit"], "compile_cvxpy_s": solver.compile_times["cvxpy"],
         "certificate": case.certificate,
@@ -62,12 +63,13 @@ def run_case(case, repeats: int) -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| problem | status | iters | cost | certified optimum | rel. error | checks | warm solve [s] |",
-             "| --- | --- | ---: | ---: | ---: | ---: | --- | ---: |"]
+    lines = ["| problem | status | iters | cost | certified optimum | rel. error | defect | checks | warm solve [s] |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
     for r in rows:
+        # the independent checks of a converged answer (re-integration, constraints, optimum); "-" if not converged
         checks = "pass" if r["passes"] else ("fail" if r["status"] == "converged" else "-")
         lines.append(f"| {r['case']} | {r['status']} | {r['iterations']} | {r['cost']:.7g} | {r['optimum']:.7g} | "
-                     f"{r['relative_error']:.1e} | {checks} | {r['warm_solve_s']:.2f} |")
+                     f"{r['relative_error']:.1e} | {r['defect']:.0e} | {checks} | {r['warm_solve_s']:.2f} |")
     n_pass = sum(r["passes"] for r in rows)
     lines.append("")
     lines.append(f"{n_pass} of {len(rows)} pass (converged, within {TOLERANCE:.1%} of the certified optimum, "

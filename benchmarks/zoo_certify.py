@@ -20,8 +20,8 @@ discretization in CasADi:
   conditions (SciPy ``solve_ivp`` + ``fsolve``), multi-start;
 * ``hypersensitive_bvp``: Pontryagin's two-point boundary-value problem with
   ``solve_bvp``;
-* ``lossless_descent``: lossless convexification of the powered descent
-  (Acikmese & Ploen 2007) on a fine mesh, golden-section search on ``t_f``;
+* ``lossless_descent_fuel``: lossless convexification of the powered descent
+  (Acikmese & Ploen 2007) at a given ``t_f`` (a cross-check of IPOPT's);
 * ``ipopt_optimum``: CasADi + IPOPT on the problem's own transcription (same
   ``N``, same RK4 substeps) from several starts (the guess, the guess with
   its durations scaled by 0.7 and 1.5, and the guess with its inputs
@@ -252,72 +252,53 @@ def hypersensitive_bvp(t_final: float, x0: float, xf: float) -> float:
     return J
 
 
-def lossless_descent(r0, v0, t_range, N: int = 400, tol: float = 1e-2) -> tuple[float, float, float]:
-    """Least fuel of the powered descent by lossless convexification, ``(fuel, t_f, slack)``; ``slack`` is
-    the largest ``sigma - |u|`` over the largest ``sigma`` at that ``t_f`` (0 when the relaxation is lossless).
+def lossless_descent_fuel(r0, v0, tf: float, N: int = 200) -> tuple[float, float]:
+    """Least fuel of the powered descent in a fixed ``t_f`` by lossless convexification, ``(fuel, slack)``;
+    ``slack`` is the largest ``sigma - |u|`` over the largest ``sigma`` (0 when the relaxation is lossless).
 
-    For each ``t_f``: ``z = ln m``, ``u = T / m``, ``sigma >= |u|``; ``r'' = u + g``, ``z' = -alpha sigma``,
+    ``z = ln m``, ``u = T / m``, ``sigma >= |u|``; ``r'' = u + g``, ``z' = -alpha sigma``,
     ``T_min e^{-z} <= sigma`` (an exponential cone, exact) and ``sigma <= T_max e^{-z_ref} (1 - (z - z_ref))``
     (the tangent of the convex ``e^{-z}``, inner, re-linearized about the solution's own ``z`` until it stops
-    moving: then it is exact there); the glide slope as its cone. Trapezoidal integration on ``N`` steps.
-    Golden-section search over ``t_f`` in ``t_range``."""
+    moving: then it is exact there, with the same gradient); the glide slope as its cone. ``u`` and ``sigma``
+    piecewise linear on ``N`` steps, integrated exactly."""
     import cvxpy as cp
 
     from problems import powered_descent as pd
 
     r0, v0 = np.asarray(r0, float), np.asarray(v0, float)
     g = pd.GRAVITY
+    h = tf / N
+    t = np.linspace(0.0, tf, N + 1)
+    z_ref = np.log(np.maximum(pd.M_WET - pd.ALPHA * pd.T_MAX * t, pd.M_DRY))
+    val, slack = math.inf, math.inf
+    for _ in range(12):
+        r, v, z = cp.Variable((N + 1, 3)), cp.Variable((N + 1, 3)), cp.Variable(N + 1)
+        u, sig = cp.Variable((N + 1, 3)), cp.Variable(N + 1)
+        cons = [r[0] == r0, v[0] == v0, z[0] == math.log(pd.M_WET), r[N] == 0, v[N] == 0,
+                v[1:] == v[:-1] + h / 2 * (u[1:] + u[:-1]) + h * g,
+                r[1:] == r[:-1] + h * v[:-1] + h**2 / 6 * (2 * u[:-1] + u[1:]) + h**2 / 2 * g,
+                z[1:] == z[:-1] - pd.ALPHA * h / 2 * (sig[1:] + sig[:-1]),
+                cp.norm(u, 2, axis=1) <= sig, z >= math.log(pd.M_DRY),
+                cp.norm(r[:, 0:2], 2, axis=1) <= r[:, 2] / math.tan(pd.GLIDE_SLOPE),
+                sig <= cp.multiply(pd.T_MAX * np.exp(-z_ref), 1 - (z - z_ref)),
+                cp.ExpCone(math.log(pd.T_MIN) - z, np.ones(N + 1), sig)]
+        prob = cp.Problem(cp.Maximize(z[N]), cons)
+        prob.solve(solver=cp.CLARABEL)
+        if prob.status != cp.OPTIMAL:
+            raise RuntimeError(f"the convex problem at t_f = {tf} ended {prob.status}")
+        new = pd.M_WET - math.exp(float(z.value[N]))
+        moved = float(np.max(np.abs(z.value - z_ref)))
+        z_ref = z.value.copy()
+        slack = float(np.max(sig.value - np.linalg.norm(u.value, axis=1)) / np.max(sig.value))
+        done = abs(new - val) < 1e-9 * new and moved < 1e-9
+        val = new
+        if done:
+            break
+    return val, slack
 
-    slacks: dict[float, float] = {}
 
-    def fuel(tf: float) -> float:
-        h = tf / N
-        t = np.linspace(0.0, tf, N + 1)
-        z_ref = np.log(np.maximum(pd.M_WET - pd.ALPHA * pd.T_MAX * t, pd.M_DRY))
-        val = math.inf
-        for _ in range(8):
-            r, v, z = cp.Variable((N + 1, 3)), cp.Variable((N + 1, 3)), cp.Variable(N + 1)
-            u, sig = cp.Variable((N + 1, 3)), cp.Variable(N + 1)
-            cons = [r[0] == r0, v[0] == v0, z[0] == math.log(pd.M_WET), r[N] == 0, v[N] == 0,
-                    v[1:] == v[:-1] + h / 2 * (u[1:] + u[:-1]) + h * g,
-                    r[1:] == r[:-1] + h * v[:-1] + h**2 / 6 * (2 * u[:-1] + u[1:]) + h**2 / 2 * g,
-                    z[1:] == z[:-1] - pd.ALPHA * h / 2 * (sig[1:] + sig[:-1]),
-                    cp.norm(u, 2, axis=1) <= sig, z >= math.log(pd.M_DRY),
-                    cp.norm(r[:, 0:2], 2, axis=1) <= r[:, 2] / math.tan(pd.GLIDE_SLOPE),
-                    sig <= cp.multiply(pd.T_MAX * np.exp(-z_ref), 1 - (z - z_ref))]
-            cons += [cp.ExpCone(math.log(pd.T_MIN) - z, np.ones(N + 1), sig)]
-            prob = cp.Problem(cp.Maximize(z[N]), cons)
-            prob.solve(solver=cp.CLARABEL)
-            if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-                return math.inf
-            new = pd.M_WET - math.exp(float(z.value[N]))
-            moved = float(np.max(np.abs(z.value - z_ref)))
-            z_ref = z.value.copy()
-            slack = float(np.max(sig.value - np.linalg.norm(u.value, axis=1)) / np.max(sig.value))
-            if abs(new - val) < 1e-9 * new and moved < 1e-9:
-                val = new
-                break
-            val = new
-        slacks[tf] = slack
-        return val
-
-    a, b = t_range
-    phi = (math.sqrt(5) - 1) / 2
-    c, d = b - phi * (b - a), a + phi * (b - a)
-    fc, fd = fuel(c), fuel(d)
-    while b - a > tol:
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - phi * (b - a)
-            fc = fuel(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + phi * (b - a)
-            fd = fuel(d)
-    tf = 0.5 * (a + b)
-    best = fuel(tf)
-    return best, tf, slacks[tf]
-
+#: the optimal t_f [s] of the zoo's descent, from IPOPT on N = 200 (``benchmarks.zoo_certify --only powered_descent``)
+DESCENT_TF = 38.6
 
 # -- IPOPT on the problem's own transcription ----------------------------------------------------------------------
 
@@ -548,9 +529,10 @@ def case_certifiers(case, fine: int) -> dict[str, Callable[[], object]]:
 
         found["shooting"] = lambda: linear_tangent(kw.get("accel", 3 * G_MOON), kw.get("altitude", 15e3),
                                                    kw.get("speed", 1680.0), kw.get("g", G_MOON))[0]
-    elif fam == "zoo_powered_descent":
-        found["lossless_convexification"] = lambda: lossless_descent(
-            kw.get("r0", (2000.0, 500.0, 1500.0)), kw.get("v0", (-60.0, 10.0, -50.0)), kw.get("t_range", (20., 100.)))
+    elif fam == "zoo_powered_descent":  # at IPOPT's fine-mesh t_f, on two meshes
+        for n in (100, 200):
+            found[f"lossless_convexification_N{n}"] = lambda n=n: lossless_descent_fuel(
+                kw.get("r0", (2000.0, 500.0, 1500.0)), kw.get("v0", (-60.0, 10.0, -50.0)), DESCENT_TF, n)
     if fam not in ("zoo_integrator_chain", "zoo_bryson_denham", "zoo_linear_quadratic"):
         found["ipopt_same_mesh"] = lambda: ipopt_optimum(fam, kw)
         if fine > 1:

@@ -17,15 +17,15 @@ constraint (scaled by ``T_min`` as the tutorial scales by ``r^2``), a box
 line to the pad at constant velocity and hover thrust as the guess, a time
 guess in the middle of the allowed range, a uniform mesh.
 
-Certified optimum: no closed form. ``benchmarks/zoo_certify.py`` certifies it
-twice: by lossless convexification (Acikmese & Ploen: ``z = ln m``,
-``u = T / m``, ``|u| <= sigma``, the lower bound ``sigma >= T_min e^{-z}``
-as an exponential cone, the upper bound linearized about the converging
-``z``; a convex problem per ``t_f`` on a fine mesh, and a golden-section
-search over ``t_f``), which gives the continuous optimum, and by CasADi +
-IPOPT on this very transcription from several starts, which gives the
-optimum of the mesh used here. ``problems/zoo.py`` records both; the zoo
-compares with the latter.
+Certified optimum: no closed form. ``benchmarks/zoo_certify.py`` solves this
+very transcription with CasADi + IPOPT from several starts (the optimum of
+the mesh used here, 182.43 kg at ``t_f = 38.6 s``, which the zoo compares
+with) and on 200 intervals (182.42 kg: the continuous value), and cross-checks
+by lossless convexification (Acikmese & Ploen: ``z = ln m``, ``u = T / m``,
+``|u| <= sigma``, the lower bound ``sigma >= T_min e^{-z}`` as an exponential
+cone, the upper bound linearized about the converging ``z``; a convex problem
+at that ``t_f``, another discretization): 182.43 kg on 100 steps, 182.48 kg
+on 200, lossless to 1e-4.
 """
 
 from __future__ import annotations

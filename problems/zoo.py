@@ -163,8 +163,9 @@ def _cases() -> tuple[ZooCase, ...]:
     cases.append(ZooCase(
         name="powered_descent", family="zoo_powered_descent", kwargs={}, optimum=RECORDED["descent"][0],
         continuous=RECORDED["descent"][1],
-        certificate=f"optimum: {IPOPT}; continuous: lossless convexification on 400 steps with a golden-section "
-                    "search on t_f (CVXPY + Clarabel)", violations=powered_descent.violations))
+        certificate=f"optimum: {IPOPT}; continuous: {IPOPT_FINE} (t_f = 38.6 s), cross-checked by lossless "
+                    "convexification at that t_f (CVXPY + Clarabel, 200 steps: 182.485 kg, within 0.04 %)",
+        violations=powered_descent.violations))
     cases.append(ZooCase(
         name="orbit_raising", family="zoo_orbit_raising", kwargs={}, optimum=RECORDED["orbit"][0],
         continuous=RECORDED["orbit"][1],
@@ -224,7 +225,7 @@ RECORDED: dict[str, Any] = {
     "zermelo_shear_continuous": 7.2877619072773525,
     "bryson_denham": {"1_9": 3.999881498141873, "1_7": 3.111101274433506, "0p2": 2.2399999999979374, "0p3": 2.0},
     "parking": (5.947823462361799, 5.929688917432689),
-    "descent": (182.42941289126998, 182.71229284846368),
+    "descent": (182.42941289126998, 182.41963556838505),
     "orbit": (-1.524522765980216, -1.5251459261654259),
     "disk": 10.590095209570784,
     "dubins": 7.26469779481143,

@@ -186,9 +186,11 @@ def test_recorded_ipopt_optimum(name: str) -> None:
 
 @pytest.mark.slow
 def test_lossless_convexification_of_the_descent() -> None:
-    fuel, _, slack = zc.lossless_descent((2000.0, 500.0, 1500.0), (-60.0, 10.0, -50.0), (20.0, 100.0))
-    assert slack < 1e-3  # lossless (to the conic solver's accuracy): a solution of the original problem
-    assert fuel == pytest.approx(RECORDED["descent"][1], rel=1e-5)
+    """At IPOPT's optimal t_f, the convexified problem (another discretization, another method) needs the same
+    fuel within 0.05 %, and is lossless there."""
+    fuel, slack = zc.lossless_descent_fuel((2000.0, 500.0, 1500.0), (-60.0, 10.0, -50.0), zc.DESCENT_TF, 200)
+    assert slack < 1e-4
+    assert fuel == pytest.approx(RECORDED["descent"][1], rel=5e-4)
 
 
 @pytest.mark.slow
@@ -216,6 +218,7 @@ def test_zoo_benchmark_row_and_table(tmp_path) -> None:
     assert row["cost"] == pytest.approx(2.0, rel=1e-9) and row["relative_error"] < 1e-9
     failing = {**row, "case": "made_up", "status": "max_iterations", "passes": False}
     text = bench.markdown([row, failing])
+    assert row["defect"] <= 1e-6
     assert "| bryson_denham_l0p3 | converged |" in text and "| made_up | max_iterations |" in text
     assert "1 of 2 pass" in text
 
