@@ -30,6 +30,7 @@ REINTEGRATION = 1e-6
 
 
 def run_case(case, repeats: int) -> dict:
+    """Build, solve once, solve ``repeats`` times warm, and check the median solve independently."""
     import ptr
     from benchmarks.zoo_checks import constraint_violations, recomputed_cost
     from ptr.propagate import propagate
@@ -63,6 +64,7 @@ def run_case(case, repeats: int) -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
+    """The rows as a markdown table, with the count of passing cases."""
     lines = ["| problem | status | iters | cost | certified optimum | rel. error | defect | checks | warm solve [s] |",
              "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
     for r in rows:
@@ -78,6 +80,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main() -> None:
+    """The command line (see the module docstring)."""
     from problems.zoo import CASES
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -58,6 +58,7 @@ def foh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np
 
 
 def chain_matrices(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of the chain of ``order`` integrators driven by its last state's rate."""
     A = np.diag(np.ones(order - 1), 1)
     B = np.zeros((order, 1))
     B[-1, 0] = 1.0
@@ -541,6 +542,7 @@ def case_certifiers(case, fine: int) -> dict[str, Callable[[], object]]:
 
 
 def main() -> None:
+    """The command line (see the module docstring)."""
     from benchmarks._results import write_results
     from problems.zoo import CASES
 

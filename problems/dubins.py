@@ -81,6 +81,8 @@ def optimal_time(start, goal, speed: float = 1.0, omega_max: float = 1.0) -> flo
 
 
 def make_dynamics(speed: float):
+    """The car's dynamics at a constant ``speed``."""
+
     def dynamics(x, u, p, c):
         """Constant-speed unicycle."""
         return jnp.array([speed * jnp.cos(x[2]), speed * jnp.sin(x[2]), u[0]])

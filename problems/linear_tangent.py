@@ -33,6 +33,8 @@ G_MOON = 1.625
 
 
 def make_dynamics(accel: float, g: float):
+    """The ascent's dynamics at thrust acceleration ``accel`` in gravity ``g``."""
+
     def dynamics(x, u, p, c):
         """Flat-Moon ascent at constant thrust acceleration."""
         return jnp.array([x[2], x[3], accel * jnp.cos(u[0]), accel * jnp.sin(u[0]) - g])

@@ -76,6 +76,7 @@ class ZooCase:
         return ptr.get(self.family)(**self.kwargs)
 
     def relative_error(self, cost: float) -> float:
+        """``|cost - optimum| / error_scale`` (``|optimum|`` unless the case gives a scale)."""
         scale = self.error_scale if self.error_scale is not None else abs(self.optimum)
         return abs(cost - self.optimum) / scale
 
