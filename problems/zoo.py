@@ -47,7 +47,7 @@ from problems import (
     powered_descent,
     zermelo,
 )
-from problems import goddard as _goddard  # noqa: F401
+from problems import goddard as _goddard  # noqa: F401  (each import registers its family)
 from problems import hypersensitive as _hyper  # noqa: F401
 from problems import linear_tangent as _tangent  # noqa: F401
 from problems import orbit_raising as _orbit
@@ -81,7 +81,8 @@ class ZooCase:
         return abs(cost - self.optimum) / scale
 
 
-LP = "bisection on T over feasibility LPs on the exact (matrix-exponential) FOH discretization of this mesh"
+LP = ("bisection on T over LPs (the least input bound that reaches the end in T) on the exact "
+      "(matrix-exponential) FOH discretization of this mesh")
 LP_FINE = "the same LP bisection on a mesh of 400 intervals"
 QP = "the convex QP of this mesh on the exact discretization (CVXPY + Clarabel)"
 QP_FINE = "the same QP on 2000 intervals"
@@ -132,7 +133,7 @@ def _cases() -> tuple[ZooCase, ...]:
         cases.append(ZooCase(
             name=f"brachistochrone_{label}", family="zoo_brachistochrone", kwargs={"end": end},
             optimum=RECORDED["brachistochrone"][label], continuous=cont,
-            certificate=f"optimum: {IPOPT}; continuous: the cycloid closed form (IPOPT_FINE agrees)"))
+            certificate=f"optimum: {IPOPT}; continuous: the cycloid closed form ({IPOPT_FINE} agrees to 1e-11)"))
     # -- Zermelo -----------------------------------------------------------------------------------------------------
     p0, p1 = (0.0, 0.0), (6.0, 2.0)
     w = (0.3, -0.4)
