@@ -36,7 +36,7 @@ def keep_out(center: tuple[float, float], radius: float):
     return fn
 
 
-@ptr.register("unicycle_obstacles", settings={"max_iterations": 200})  # a slow tail: ~110 iterations
+@ptr.register("unicycle_obstacles")
 def make(
     start: tuple[float, float, float] = (0.0, 0.0, 0.0),
     goal: tuple[float, float, float] = (10.0, 0.0, 0.0),

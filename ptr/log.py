@@ -10,17 +10,24 @@ from ptr.result import IterationRecord
 _COLUMNS = (
     # header, width, formatter
     ("iter", 4, lambda r: f"{r.iteration:4d}"),
+    ("", 1, lambda r: ("r" if r.restoring else " ") if r.accepted else ("x" if r.subproblem.usable else "!")),
     ("cost", 13, lambda r: f"{r.cost:13.6e}"),
     ("defect", 9, lambda r: f"{r.defect:9.2e}"),
-    ("vc", 9, lambda r: f"{r.vc:9.2e}"),
-    ("vb", 9, lambda r: f"{r.vb:9.2e}"),
     ("viol", 9, lambda r: f"{r.violation:9.2e}"),
-    ("tr", 9, lambda r: f"{r.tr:9.2e}"),
+    ("vc", 9, lambda r: f"{r.vc:9.2e}"),
+    ("predicted", 10, lambda r: f"{r.predicted:10.3e}"),
+    ("rho", 7, lambda r: f"{r.rho:7.3f}" if abs(r.rho) < 1e3 else f"{r.rho:7.0e}"),
     ("step", 9, lambda r: f"{r.step:9.2e}"),
     ("w_tr", 8, lambda r: f"{r.w_tr:8.1e}"),
+    ("soc", 3, lambda r: "yes" if r.corrected else ""),
     ("subproblem", 18, lambda r: f"{r.subproblem.value:>18s}"),
     ("ms", 8, lambda r: f"{1e3 * r.t_total:8.1f}"),
 )
+
+#: What the table's columns mean, printed under its header.
+LEGEND = ("r: restoration step (feasibility only), x: step refused (rho below the trust region's accept "
+          "threshold), !: subproblem failed; "
+          "predicted: merit decrease the subproblem promised; rho = actual / predicted; soc: second-order correction")
 
 
 class IterationLog:
@@ -36,6 +43,7 @@ class IterationLog:
             return
         names = " ".join(f"{name:>{width}s}" for name, width, _ in _COLUMNS)
         print(f"PTR: {self.title}", file=self.stream)
+        print(LEGEND, file=self.stream)
         print(names, file=self.stream)
         print("-" * len(names), file=self.stream)
 

@@ -11,44 +11,60 @@ from ptr.status import Status, SubproblemStatus
 
 @dataclass(frozen=True)
 class IterationRecord:
-    """One PTR iteration, as logged.
+    """One PTR iteration, as logged: one subproblem step, accepted or not.
 
     Attributes:
         iteration: 1-based index.
-        cost: the problem's cost at the new solution (convex terms plus the
-            linearized non-convex terms).
-        defect: max |scaled multiple-shooting defect| of the new solution.
-        vc: l1 norm of the scaled virtual control.
-        vb: l1 norm of the virtual buffers.
-        violation: largest scaled non-convex constraint violation at the new
-            solution (0 when none is violated or there are none).
-        tr: the trust-region term ``w_tr * ||z_hat - z_hat_ref||^2``.
+        accepted: whether the step became the new reference.
+        restoring: the step only sought feasibility (the reference was far
+            from dynamically feasible; the merit function was then the
+            infeasibility alone, and the cost was left out of the subproblem).
+        cost: the true cost ``J`` at the step's point (convex terms plus the
+            non-convex costs evaluated there), in the problem's units.
+        merit: the merit function there (normalized cost plus ``mu`` times
+            the l1 infeasibility, :mod:`ptr.merit`).
+        predicted, actual: the decrease of the merit function the subproblem
+            predicted, and the one the nonlinear functions showed.
+        rho: ``actual / predicted``, the quantity the trust-region rule
+            decides on (:class:`ptr.settings.TrustRegion`).
+        mu: the penalty of the merit function (from the multipliers).
+        defect: max |scaled multiple-shooting defect| at the step's point.
+        violation: largest scaled non-convex constraint violation there.
+        vc, vb: the largest scaled virtual control and virtual buffer.
         step: infinity norm of the scaled step.
         w_tr: the trust-region weight this iteration's subproblem used.
-        subproblem: the subproblem's status.
+        corrected: the step is the second-order correction of the
+            subproblem's first answer.
+        subproblem: the (last) subproblem's status.
         t_discretize, t_update, t_solve, t_solver, t_other: seconds spent
-            linearizing, setting the subproblem's parameters, in the whole
-            CVXPY solve call, inside the backend alone (part of ``t_solve``;
-            the rest of it is CVXPY applying the parameters to the compiled
-            problem data and unpacking the solution), and everything else in
-            the iteration.
+            linearizing (and the curvature), setting the subproblem's values,
+            in the whole convex solve call (both solves when corrected),
+            inside the backend alone (part of ``t_solve``), and everything
+            else in the iteration.
     """
 
     iteration: int
+    accepted: bool
+    restoring: bool
     cost: float
+    merit: float
+    predicted: float
+    actual: float
+    rho: float
+    mu: float
     defect: float
+    violation: float
     vc: float
     vb: float
-    violation: float
-    tr: float
     step: float
     w_tr: float
+    corrected: bool
     subproblem: SubproblemStatus
     t_discretize: float
+    t_update: float
     t_solve: float
     t_solver: float
     t_other: float
-    t_update: float = 0.0
 
     @property
     def t_total(self) -> float:
@@ -62,18 +78,25 @@ class Result:
     Attributes:
         status, message: why it stopped, and what to do about it.
         X ``[N+1, nx]``, U ``[N+1, nu]``, s ``[N]``, p ``[np]``: the last
-            accepted solution in physical units (the initial guess if the very
-            first subproblem failed).
-        extra: the plugin's extra convex variables at the solution.
+            accepted reference in physical units (the initial guess if no
+            step was accepted).
+        extra: the plugin's extra convex variables at that solution (empty
+            if no step was accepted).
         t ``[N+1]``: node times (``time_offset + cumsum(s)``).
-        cost: the cost at the solution (see :class:`IterationRecord`).
-        iterations: PTR iterations run.
-        history: one record per iteration.
-        timings: seconds: ``discretize``, ``update`` (subproblem parameters),
-            ``solve`` (CVXPY call), ``solver`` (backend alone, part of
+        cost: the true cost at the solution, in the problem's units.
+        cost_scale: what the cost was divided by inside the solve (its
+            magnitude at the initial guess, or 1), so that penalty and trust
+            weights mean the same on every problem.
+        iterations: PTR iterations run (rejected steps included).
+        accepted: how many of them were accepted.
+        history: one :class:`IterationRecord` per iteration.
+        timings: seconds: ``discretize``, ``update`` (subproblem values),
+            ``solve`` (convex solves), ``solver`` (backend alone, part of
             ``solve``), ``overhead`` (the rest of the loop) and ``total``.
         defect: max scaled dynamics defect of the returned solution.
         violation: max scaled non-convex constraint violation of it.
+        problem_name: the problem's name.
+        constants: the runtime constants it was solved with.
     """
 
     status: Status
@@ -90,6 +113,8 @@ class Result:
     timings: dict[str, float]
     defect: float
     violation: float
+    cost_scale: float = 1.0
+    accepted: int = 0
     problem_name: str = ""
     constants: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -102,6 +127,8 @@ class Result:
         """Total duration ``sum(s)``."""
         return float(np.sum(self.s))
 
-    def trace(self, name: str) -> np.ndarray:
-        """One history column over iterations, e.g. ``result.trace("defect")``."""
-        return np.array([getattr(rec, name) for rec in self.history], dtype=float)
+    def trace(self, name: str, *, accepted_only: bool = False) -> np.ndarray:
+        """One history column over iterations, e.g. ``result.trace("defect")``
+        (only the accepted steps with ``accepted_only``)."""
+        return np.array([getattr(rec, name) for rec in self.history if rec.accepted or not accepted_only],
+                        dtype=float)

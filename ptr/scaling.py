@@ -27,6 +27,28 @@ class AffineScaling(NamedTuple):
     p_scale: np.ndarray
     p_center: np.ndarray
 
+    def to_scaled(
+        self, X: np.ndarray, U: np.ndarray, s: np.ndarray, p: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(X, U, s, p)`` in physical units -> ``(Xh, Uh, sh, ph)`` scaled."""
+        return (
+            (np.asarray(X, float) - self.x_center) / self.x_scale,
+            (np.asarray(U, float) - self.u_center) / self.u_scale,
+            (np.asarray(s, float) - self.s_center) / self.s_scale,
+            (np.asarray(p, float) - self.p_center) / self.p_scale if np.size(p) else np.zeros(0),
+        )
+
+    def from_scaled(
+        self, Xh: np.ndarray, Uh: np.ndarray, sh: np.ndarray, ph: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(Xh, Uh, sh, ph)`` scaled -> ``(X, U, s, p)`` in physical units."""
+        return (
+            np.asarray(Xh, float) * self.x_scale + self.x_center,
+            np.asarray(Uh, float) * self.u_scale + self.u_center,
+            np.asarray(sh, float) * self.s_scale + self.s_center,
+            np.asarray(ph, float) * self.p_scale + self.p_center if np.size(ph) else np.zeros(0),
+        )
+
 
 def _component_scaling(
     n: int,

@@ -4,30 +4,58 @@
     result = solver.solve()                # warm: only parameter values change
     result = solver.solve(constants={"x0": ...}, guess=...)
 
-Each iteration: solve the convex subproblem about the reference, linearize about
-its solution (which the next iteration needs anyway), and stop when the scaled
-step, the virtual control and buffers, the true dynamics defect and the
-non-convex constraint violation are all below their tolerances.
+One PTR iteration (:meth:`Solver.step`) over an explicit, immutable
+:class:`PTRState`:
+
+1. solve the convex subproblem about the reference: linearized dynamics
+   (eq. 23) and constraints, the curvature of the Lagrangian from the last
+   multipliers, the soft trust region in the Gauss-Newton metric
+   (:mod:`ptr.curvature`);
+2. evaluate the true, nonlinear merit function at its solution
+   (:mod:`ptr.merit`) and the ratio ``rho`` of the actual to the predicted
+   decrease; if ``rho`` is poor, try the second-order correction;
+3. accept or reject the step, and update the trust-region weight
+   (:class:`ptr.settings.TrustRegion`);
+4. test convergence (:meth:`Solver.terminate`): the predicted decrease, the
+   true defect, the non-convex violation and the virtual control and buffers
+   all below their tolerances.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
-from typing import Any, TextIO
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from typing import Any, NamedTuple, TextIO
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ptr.curvature import Multipliers, dynamics_metric, make_lagrangian_hessian, psd_factor
 from ptr.linearize import Model, make_model
 from ptr.log import IterationLog
-from ptr.problem import Array, ConstraintKind, Guess, Problem, TimeMode
+from ptr.merit import Infeasibility, infeasibility, merit, penalty_weight
+from ptr.problem import Array, Guess, Problem, TimeMode
 from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import COMPILED_FIELDS, Settings
-from ptr.status import Status, SubproblemStatus, loop_status
-from ptr.subproblem import StructureError, Subproblem
+from ptr.status import Status, SubproblemStatus
+from ptr.structure import used_columns
+from ptr.subproblem import StructureError, Subproblem, SubproblemSolution, pack
+
+#: Below this magnitude the cost at the guess is taken as zero and the cost scale is 1.
+COST_SCALE_FLOOR = 1e-6
+
+#: Restoration ends once the largest scaled defect and violation are at most this.
+RESTORATION_TOLERANCE = 1e-3
+
+#: During restoration the penalties and the trust region weigh this many times the cost.
+RESTORATION_WEIGHT = 1e6
+
+#: Restoration also ends when its subproblem promises less than this fraction
+#: of the infeasibility (a local minimum of the linearized infeasibility).
+RESTORATION_PROGRESS = 1e-2
 
 
 def check_guess(problem: Problem, guess: Guess) -> Guess:
@@ -56,12 +84,71 @@ def check_guess(problem: Problem, guess: Guess) -> Guess:
     return Guess(**arrays)
 
 
+class PTRState(NamedTuple):
+    """The loop's state between two iterations (immutable; each step returns a new one).
+
+    Attributes:
+        ref: the reference in physical units; ref_h: the same scaled.
+        model: the affine model about it (:class:`ptr.linearize.Model`).
+        cost: the true cost at the reference (``nan`` at a guess whose convex
+            cost cannot be evaluated).
+        infeas: its scaled defects and violations.
+        extra: the plugin's extra convex variables at the reference.
+        multipliers: the subproblem's multipliers at the reference (``None``
+            before the first accepted step: no curvature yet).
+        w_tr: the trust-region weight the next subproblem uses.
+        cost_scale: the normalization of the cost for this solve.
+        iteration: iterations done; accepted: steps accepted.
+        trusted: the reference satisfies the convex constraints (every
+            subproblem solution does; a guess may not), so the merit function
+            may judge a step from it.
+        failures: consecutive steps refused for a failed subproblem or a
+            non-finite model (reset by an accepted step).
+        last_issue: the latest such failure, for the final message.
+        stop: set when nothing can continue the solve (an infeasible convex
+            part, a linearization outside its sampled structure).
+        restoring: the reference is far from dynamically feasible (a guess
+            that does not drive): the steps minimize the infeasibility alone
+            until it is below ``RESTORATION_TOLERANCE``.
+    """
+
+    ref: Guess
+    ref_h: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    model: Model
+    cost: float
+    infeas: Infeasibility
+    extra: dict[str, np.ndarray]
+    multipliers: Multipliers | None
+    w_tr: float
+    cost_scale: float
+    iteration: int
+    accepted: int
+    trusted: bool
+    failures: int
+    last_issue: str
+    stop: tuple[Status, str] | None = None
+    restoring: bool = False
+
+
+class _Trial(NamedTuple):
+    """A subproblem solution evaluated with the nonlinear functions."""
+
+    sol: SubproblemSolution
+    point: Guess
+    point_h: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    model: Model
+    cost: float
+    infeas: Infeasibility
+    problem: str  # a non-finite function's name, or ""
+
+
 class Solver:
     """A compiled PTR solver for one problem instance.
 
     Construction derives the scaling from the default guess, traces and
-    compiles the jitted model (discretization + linearizations) and builds and
-    canonicalizes the DPP subproblem. :meth:`solve` then reuses all of it.
+    compiles the jitted model (discretization + linearizations) and the
+    Hessian of the Lagrangian, and builds and canonicalizes the DPP
+    subproblem. :meth:`solve` then reuses all of it.
     """
 
     def __init__(self, problem: Problem, settings: Settings | None = None) -> None:
@@ -72,19 +159,24 @@ class Solver:
             )
         self.problem = problem
         self.settings = settings if settings is not None else Settings()
+        if not self.settings.solver.available():
+            raise ValueError(f"Settings.solver {self.settings.solver.name} is not installed for CVXPY on this machine")
         t0 = time.perf_counter()
         constants = problem.constant_values()
         guess = check_guess(problem, problem.guess(constants))
         self.scaling: AffineScaling = make_scaling(problem, guess)
         jitted = make_model(problem, self.scaling, self.settings.rk4_substeps)
         self._model = jitted.lower(*self._model_args(guess, constants)).compile()
+        samples = self._structure_samples(guess, constants)
+        self._hessian, curvature_columns = self._compile_curvature(guess, constants, samples)
         t1 = time.perf_counter()
-        samples = self._structure_samples(guess, constants) if self.settings.sparse_jacobians else ()
-        self.subproblem = Subproblem(problem, self.scaling, self.settings, samples)
+        self.subproblem = Subproblem(problem, self.scaling, self.settings,
+                                     samples if self.settings.sparse_jacobians else (), curvature_columns)
         self.subproblem.compile()
         t2 = time.perf_counter()
         self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1}
 
+    # -- build ------------------------------------------------------------
     def _structure_samples(self, guess: Guess, constants: Mapping[str, Any], count: int = 3) -> tuple[Model, ...]:
         """The model at the guess and at ``count`` random points of the scaled
         box (every variable at ``center +- scale``, float constants perturbed),
@@ -94,7 +186,7 @@ class Solver:
         samples = [self._evaluate(guess, constants)]
         for _ in range(count):
             shapes = ((p.N + 1, p.nx), (p.N + 1, p.nu), (p.N,), (p.n_params,))
-            point = Guess(*self._from_scaled(*(rng.uniform(-1.0, 1.0, shape) for shape in shapes)))
+            point = Guess(*self.scaling.from_scaled(*(rng.uniform(-1.0, 1.0, shape) for shape in shapes)))
             perturbed = {
                 k: (v + rng.normal(0.0, 1.0, np.shape(v)) * np.maximum(1.0, np.abs(v))
                     if np.issubdtype(np.asarray(v).dtype, np.floating) else v)
@@ -103,29 +195,60 @@ class Solver:
             samples.append(self._evaluate(point, perturbed))
         return tuple(samples)
 
-    # -- scaling helpers ---------------------------------------------------
-    def _to_scaled(self, X: np.ndarray, U: np.ndarray, s: np.ndarray, p: np.ndarray) -> tuple:
-        sc = self.scaling
-        return (
-            (X - sc.x_center) / sc.x_scale,
-            (U - sc.u_center) / sc.u_scale,
-            (s - sc.s_center) / sc.s_scale,
-            (p - sc.p_center) / sc.p_scale if p.size else np.zeros(0),
+    def _compile_curvature(self, guess: Guess, constants: Mapping[str, Any], samples: tuple[Model, ...]):
+        """The compiled Hessian of the Lagrangian over the columns the
+        linearizations use, and the columns where its blocks are not zero
+        (at the samples, with random multipliers): the curvature rows'."""
+        pb = self.problem
+        if not self.settings.curvature:
+            return None, None
+        nz = pb.nx + 2 * pb.nu + 1 + pb.n_params
+        nzn = pb.nx + pb.nu + pb.n_params
+        between = [m.interval_constraints[i].coeff for m in samples for i in range(len(pb.nonconvex_constraints))]
+        nodes = [m.constraints[i].coeff for m in samples for i in range(len(pb.nonconvex_constraints))]
+        nodes += [lin.coeff for m in samples for lin in m.costs]
+        interval_cols = used_columns([m.dyn_coeff for m in samples] + between, nz)
+        node_cols = used_columns(nodes, nzn) if (nodes and any(np.size(c) for c in nodes)) else np.zeros(0, int)
+        hessian = make_lagrangian_hessian(pb, self.scaling, self.settings.rk4_substeps, interval_cols, node_cols)
+        rng = np.random.default_rng(20261213)
+        compiled = hessian.lower(*self._model_args(guess, constants), self._random_multipliers(rng)).compile()
+        # Which of those columns the Hessian blocks use: at the guess and at
+        # two random points of the scaled box, with random multipliers.
+        used_i, used_n = np.zeros(interval_cols.size, bool), np.zeros(node_cols.size, bool)
+        shapes = ((pb.N + 1, pb.nx), (pb.N + 1, pb.nu), (pb.N,), (pb.n_params,))
+        points = [guess] + [Guess(*self.scaling.from_scaled(*(rng.uniform(-1.0, 1.0, sh) for sh in shapes)))
+                            for _ in range(2)]
+        for point in points:
+            H = compiled(*self._model_args(point, constants), self._random_multipliers(rng))
+            used_i |= np.any(np.asarray(H.interval) != 0, axis=(0, 1)) if interval_cols.size else used_i
+            used_n |= np.any(np.asarray(H.node) != 0, axis=(0, 1)) if node_cols.size else used_n
+        self._hessian_positions = (np.flatnonzero(used_i), np.flatnonzero(used_n))
+        return compiled, (interval_cols[used_i], node_cols[used_n])
+
+    def _random_multipliers(self, rng: np.random.Generator) -> Multipliers:
+        pb = self.problem
+        sizes = [self._output_size(con) for con in pb.nonconvex_constraints]
+        return Multipliers(
+            rng.normal(size=(pb.N, pb.nx)),
+            tuple(rng.normal(size=(pb.N, m * con.on_intervals)) for con, m in zip(pb.nonconvex_constraints, sizes,
+                                                                                  strict=True)),
+            tuple(rng.normal(size=(pb.N + 1, m)) for m in sizes),
         )
 
-    def _from_scaled(self, Xh: np.ndarray, Uh: np.ndarray, sh: np.ndarray, ph: np.ndarray) -> tuple:
-        sc = self.scaling
-        return (
-            Xh * sc.x_scale + sc.x_center,
-            Uh * sc.u_scale + sc.u_center,
-            sh * sc.s_scale + sc.s_center,
-            ph * sc.p_scale + sc.p_center if ph.size else np.zeros(0),
-        )
+    def _output_size(self, con: Any) -> int:
+        x, u = jnp.asarray(self.scaling.x_center), jnp.asarray(self.scaling.u_center)
+        p, s = jnp.asarray(self.scaling.p_center), jnp.asarray(self.scaling.s_center)
+        c = self._jax_constants(self.problem.constant_values())
+        return int(np.size(con.fn(x, u, u, s, p, c) if con.per_interval else con.fn(x, u, p, c)))
 
     @staticmethod
-    def _model_args(guess: Guess, constants: Mapping[str, Any]) -> tuple:
-        c = {k: jnp.asarray(v) for k, v in constants.items()}
-        return (jnp.asarray(guess.X), jnp.asarray(guess.U), jnp.asarray(guess.s), jnp.asarray(guess.p), c)
+    def _jax_constants(constants: Mapping[str, Any]) -> dict[str, jax.Array]:
+        return {k: jnp.asarray(v) for k, v in constants.items()}
+
+    @classmethod
+    def _model_args(cls, guess: Guess, constants: Mapping[str, Any]) -> tuple:
+        return (jnp.asarray(guess.X), jnp.asarray(guess.U), jnp.asarray(guess.s), jnp.asarray(guess.p),
+                cls._jax_constants(constants))
 
     def model(self, guess: Guess, constants: Mapping[str, np.ndarray] | None = None) -> Model:
         """The affine model about ``guess`` (compiled; no re-tracing), as numpy arrays."""
@@ -149,13 +272,12 @@ class Solver:
 
         ``settings`` replaces the solver's settings for this solve; only the
         loop's may differ (``COMPILED_FIELDS`` of :mod:`ptr.settings` must be
-        those the solver was built with), e.g. another starting ``w_tr``.
+        those the solver was built with), e.g. another trust-region rule.
 
         Never raises for a solver failure: the Result's status says what
         happened. Bad input (shapes, unknown constants, settings that would
         need another compilation) raises ``ValueError`` or ``KeyError`` naming it.
         """
-        problem, sub = self.problem, self.subproblem
         settings = self.settings if settings is None else settings
         for name in COMPILED_FIELDS:
             if getattr(settings, name) != getattr(self.settings, name):
@@ -164,253 +286,284 @@ class Solver:
                     f"{getattr(self.settings, name)!r} the solver was compiled with; build a new Solver for it"
                 )
         t_start = time.perf_counter()
-        values = problem.constant_values(constants)
-        ref = check_guess(problem, guess if guess is not None else problem.guess(values))
-        c = {k: jnp.asarray(v) for k, v in values.items()}  # once per solve, not per iteration
-        log = IterationLog(problem.name, settings.verbose if verbose is None else verbose, stream)
+        values = self.problem.constant_values(constants)
+        log = IterationLog(self.problem.name, settings.verbose if verbose is None else verbose, stream)
         log.header()
-
-        t0 = time.perf_counter()
-        model = self._evaluate(ref, c)
-        t_disc_first = time.perf_counter() - t0
-        ref_h = self._to_scaled(*ref)
+        state = self.init(values, guess, settings)
         history: list[IterationRecord] = []
-        extra: dict[str, np.ndarray] = {}
-        status, message = Status.MAX_ITERATIONS, Status.MAX_ITERATIONS.message
-        cost = float("nan")
-        w_tr = settings.w_tr
-        last_step: np.ndarray | None = None
-        retries = 0
-        watch = _StallWatch(settings)
-
-        for it in range(1, settings.max_iterations + 1):
-            t_it = time.perf_counter()
-            u_weight = (
-                input_weights(ref.s)
-                if settings.tr_inputs_by_interval and problem.time_mode is TimeMode.FREE_PER_INTERVAL
-                else None
-            )
-            t_update0 = time.perf_counter()
-            try:
-                sub.update(model, *ref_h, values, w_tr, u_weight)
-            except StructureError as err:
-                status, message = Status.SUBPROBLEM_FAILED, f"iteration {it}: {err}"
-                break
-            t_solve0 = time.perf_counter()
-            t_update = t_solve0 - t_update0
-            sol = sub.solve()
-            t_solve = time.perf_counter() - t_solve0
-            if not sol.status.usable:
-                status = loop_status(sol.status)
-                message = f"iteration {it}: {status.message} ({sol.message})"
-                nan = float("nan")
-                history.append(
-                    IterationRecord(
-                        iteration=it, cost=nan, defect=nan, vc=nan, vb=nan, violation=nan, tr=nan, step=nan,
-                        w_tr=w_tr, subproblem=sol.status, t_discretize=0.0,
-                        t_solve=t_solve, t_solver=sol.solver_time, t_update=t_update,
-                        t_other=time.perf_counter() - t_it - t_solve - t_update,
-                    )
-                )
-                log.row(history[-1])
-                # A numerical failure of the backend (not infeasibility) is
-                # retried from the same reference with a stiffer trust region.
-                if sol.status is SubproblemStatus.FAILED and retries < settings.subproblem_retries:
-                    retries += 1
-                    w_tr = min(w_tr * settings.tr_factor**2, settings.w_tr_max)
-                    continue
-                break
-            retries = 0
-            new_h = (sol.Xh, sol.Uh, sol.sh, sol.ph)
-            new = Guess(*self._from_scaled(*new_h))
-            t_disc0 = time.perf_counter()
-            new_model = self._evaluate(new, c)
-            t_disc = time.perf_counter() - t_disc0
-            step = max(float(np.max(np.abs(a - b))) if a.size else 0.0 for a, b in zip(new_h, ref_h, strict=True))
-            defect = float(np.max(np.abs(new_model.defect)))
-            violation = _violation(problem, new_model)
-            # Relative error of the linear model over this step: the true defect
-            # x_next - x_{k+1} beyond what the virtual control accounted for (the
-            # subproblem enforces x_{k+1} = linear model + nu), over the step.
-            model_error = float(np.max(np.abs(new_model.defect + sol.nu))) / step if step > 0 else 0.0
-            t_other = max(time.perf_counter() - t_it - t_update - t_solve - t_disc, 0.0)
-            record = IterationRecord(
-                iteration=it, cost=sol.cost, defect=defect, vc=sol.vc_l1, vb=sol.vb_l1, violation=violation,
-                tr=sol.tr_term, step=step, w_tr=w_tr, subproblem=sol.status,
-                t_discretize=t_disc, t_update=t_update, t_solve=t_solve, t_solver=sol.solver_time,
-                t_other=t_other,
-            )
+        while True:
+            state, record = self.step(state, values, settings)
             history.append(record)
             log.row(record)
-            if settings.adapt_w_tr:
-                this_step = np.concatenate([(a - b).ravel() for a, b in zip(new_h, ref_h, strict=True)])
-                w_tr = _adapt_weight(w_tr, this_step, last_step, model_error, settings)
-                last_step = this_step
-            ref, ref_h, model, extra = new, new_h, new_model, sol.extra
-            settled = abs(sol.cost - cost) <= settings.tol_cost * max(1.0, abs(cost)) if it > 1 else False
-            cost = sol.cost
-            if (
-                (step <= settings.tol_step or settled)
-                and sol.vc_l1 <= settings.tol_vc
-                and sol.vb_l1 <= settings.tol_vb
-                and defect <= settings.tol_defect
-                and violation <= settings.tol_feasibility
-            ):
-                status = Status.CONVERGED
-                reason = (
-                    f"step {step:.2e} <= tol_step" if step <= settings.tol_step
-                    else f"cost change <= tol_cost = {settings.tol_cost:g} (relative)"
-                )
-                message = f"{Status.CONVERGED.message} ({reason})"
+            outcome = self.terminate(state, record, settings)
+            if outcome is not None:
                 break
-            stuck_for = watch.stuck(w_tr, step, max(defect, sol.vc_l1, sol.vb_l1, violation))
-            if stuck_for:
-                status = Status.STALLED
-                message = (
-                    f"iteration {it}: {Status.STALLED.message} ({stuck_for} iterations with w_tr = {w_tr:g} "
-                    f"and the step at most {max(step, settings.tol_step):.2e}: "
-                    f"defect {defect:.2e}, virtual control {sol.vc_l1:.2e}, buffers {sol.vb_l1:.2e}, "
-                    f"violation {violation:.2e})"
-                )
-                break
-            if watch.flat_cost(cost):
-                w_tr = min(w_tr * settings.tr_factor, settings.w_tr_max)
+        result = self.postprocess(state, outcome, values, tuple(history), time.perf_counter() - t_start)
+        log.footer(f"{result.status.label} after {result.iterations} iterations ({result.accepted} accepted) in "
+                   f"{1e3 * result.timings['total']:.1f} ms: {result.message}")
+        return result
 
-        t_total = time.perf_counter() - t_start
+    def init(self, constants: Mapping[str, np.ndarray], guess: Guess | None, settings: Settings) -> PTRState:
+        """The state at the guess: its model, its cost (which sets the cost scale)."""
+        pb = self.problem
+        ref = check_guess(pb, guess if guess is not None else pb.guess(constants))
+        model = self._evaluate(ref, constants)
+        ref_h = self.scaling.to_scaled(*ref)
+        cost, trusted = self.subproblem.evaluate_at(ref_h, model)
+        scale = abs(cost) if np.isfinite(cost) and abs(cost) >= COST_SCALE_FLOOR else 1.0
+        infeas = infeasibility(pb, model)
+        return PTRState(ref=ref, ref_h=ref_h, model=model, cost=cost, infeas=infeas, extra={},
+                        multipliers=None, w_tr=settings.trust_region.w_tr, cost_scale=scale, iteration=0,
+                        accepted=0, trusted=trusted, failures=0, last_issue="",
+                        restoring=not _restored(infeas))
+
+    def step(self, state: PTRState, constants: Mapping[str, np.ndarray],
+             settings: Settings) -> tuple[PTRState, IterationRecord]:
+        """One PTR iteration from ``state``: a new state and its record."""
+        rule, sub = settings.trust_region, self.subproblem
+        timer = _Timer()
+        with timer("discretize"):
+            curvature = self._curvature(state, constants)
+            metric = dynamics_metric(self.problem, state.model.dyn_coeff)
+        with timer("update"):
+            try:
+                if state.restoring:  # the infeasibility alone, in units that make the cost negligible
+                    weights = {"w_tr": RESTORATION_WEIGHT * state.w_tr, "w_vc": RESTORATION_WEIGHT,
+                               "w_vb": RESTORATION_WEIGHT, "curvature": None}
+                else:
+                    weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,
+                               "w_vb": state.cost_scale * settings.w_vb, "curvature": curvature}
+                sub.update(state.model, state.ref_h, constants, metric=metric, **weights)
+            except StructureError as err:
+                return self._refuse(state, SubproblemStatus.FAILED, str(err), rule, timer,
+                                    stop=Status.SUBPROBLEM_FAILED)
+        with timer("solve"):
+            sol = sub.solve()
+        if not sol.status.usable:
+            return self._refuse(state, sol.status, sol.message, rule, timer,
+                                stop=Status.SUBPROBLEM_INFEASIBLE if sol.status is SubproblemStatus.INFEASIBLE
+                                else None)
+        duals = sub.duals()
+        multipliers = sub.multipliers() if self._hessian is not None and not state.restoring else None
+        # Restoration judges steps on the infeasibility alone (a unit penalty, no cost).
+        mu = 1.0 if state.restoring else penalty_weight(duals)
+        cost_of = (lambda cost: 0.0) if state.restoring else (lambda cost: cost)
+        with timer("discretize"):
+            trial = self._evaluate_trial(sol, constants)
+        phi_ref = merit(cost_of(state.cost), state.infeas, mu)
+        model_cost = 0.0 if state.restoring else sol.cost + sol.curvature
+        predicted = phi_ref - (model_cost + mu * (sol.vc_l1 + sol.vb_l1))
+        rho = _ratio(phi_ref, merit(cost_of(trial.cost), trial.infeas, mu), predicted, trial.problem)
+        corrected = False
+        if state.trusted and rule.wants_correction(rho) and not trial.problem:
+            with timer("solve"):
+                sub.shift_rows(*self._linearization_error(state, trial))
+                sol2 = sub.solve()
+            if sol2.status.usable:
+                with timer("discretize"):
+                    trial2 = self._evaluate_trial(sol2, constants)
+                rho2 = _ratio(phi_ref, merit(cost_of(trial2.cost), trial2.infeas, mu), predicted, trial2.problem)
+                if rho2 > rho:
+                    trial, rho, corrected = trial2, rho2, True
+                    multipliers = sub.multipliers() if self._hessian is not None and not state.restoring else None
+        accepted, w_next = rule.judge(rho, state.w_tr)
+        if not state.trusted and not trial.problem:
+            # A guess off the convex constraints is no reference to judge a step
+            # from: its step is taken, and predicts nothing.
+            accepted, w_next, predicted, rho = True, state.w_tr, float("nan"), float("nan")
+        phi_trial = merit(cost_of(trial.cost), trial.infeas, mu)
+        units = 1.0 if state.restoring else state.cost_scale
+        record = IterationRecord(
+            iteration=state.iteration + 1, accepted=accepted, restoring=state.restoring, cost=trial.cost,
+            merit=phi_trial / units, predicted=predicted / units, actual=(phi_ref - phi_trial) / units,
+            rho=rho, mu=mu, defect=trial.infeas.defect_max, violation=trial.infeas.violation_max,
+            vc=trial.sol.vc_max, vb=trial.sol.vb_max,
+            step=max((float(np.max(np.abs(a - b))) for a, b in zip(trial.point_h, state.ref_h, strict=True)
+                      if a.size), default=0.0),
+            w_tr=state.w_tr, corrected=corrected, subproblem=trial.sol.status, **timer.split(trial.sol.solver_time),
+        )
+        if trial.problem:
+            state = state._replace(failures=state.failures + 1, last_issue=trial.problem)
+        if not accepted:
+            return state._replace(iteration=state.iteration + 1, w_tr=w_next), record
+        return PTRState(
+            ref=trial.point, ref_h=trial.point_h, model=trial.model, cost=trial.cost, infeas=trial.infeas,
+            extra=trial.sol.extra, multipliers=multipliers, w_tr=w_next, cost_scale=state.cost_scale,
+            iteration=state.iteration + 1, accepted=state.accepted + 1, trusted=True, failures=0, last_issue="",
+            restoring=(state.restoring and not _restored(trial.infeas)
+                       and predicted > RESTORATION_PROGRESS * merit(0.0, state.infeas, mu)),
+        ), record
+
+    def terminate(self, state: PTRState, record: IterationRecord, settings: Settings) -> tuple[Status, str] | None:
+        """``(status, message)`` when the loop should stop after ``record``, else ``None``."""
+        rule = settings.trust_region
+        if state.stop is not None:
+            return state.stop
+        # The predicted decrease, scaled to the starting weight: a small step
+        # that a stiffened trust region forced is not a stationary point.
+        optimal = (record.subproblem.usable and not record.restoring
+                   and record.predicted * max(1.0, record.w_tr / rule.w_tr) <= settings.tol_optimality
+                   * max(1.0, abs(state.cost) / state.cost_scale))
+        if optimal:
+            here = state.infeas if not record.accepted else None
+            feasible = _feasible(here, record, settings)
+            if feasible:
+                return Status.CONVERGED, (f"{Status.CONVERGED.message} (predicted decrease "
+                                          f"{record.predicted:.1e} of the normalized cost)")
+        if not record.accepted and record.w_tr >= rule.w_tr_max:
+            if state.last_issue.startswith("non-finite"):
+                return Status.NONFINITE, f"iteration {record.iteration}: {state.last_issue}"
+            if not record.subproblem.usable:
+                status = (Status.SUBPROBLEM_UNBOUNDED if record.subproblem is SubproblemStatus.UNBOUNDED
+                          else Status.SUBPROBLEM_FAILED)
+                return status, f"iteration {record.iteration}: {status.message} ({state.last_issue})"
+            return Status.STALLED, (f"iteration {record.iteration}: {Status.STALLED.message} (defect "
+                                    f"{state.infeas.defect_max:.2e}, violation {state.infeas.violation_max:.2e})")
+        if record.iteration >= settings.max_iterations:
+            return Status.MAX_ITERATIONS, Status.MAX_ITERATIONS.message
+        return None
+
+    def postprocess(self, state: PTRState, outcome: tuple[Status, str], constants: Mapping[str, np.ndarray],
+                    history: tuple[IterationRecord, ...], total: float) -> Result:
+        """The :class:`ptr.result.Result` of a finished loop."""
+        status, message = outcome
         timings = {
-            "discretize": t_disc_first + sum(r.t_discretize for r in history),
+            "discretize": sum(r.t_discretize for r in history),
             "update": sum(r.t_update for r in history),
             "solve": sum(r.t_solve for r in history),
             "solver": float(np.nansum([r.t_solver for r in history])),
-            "total": t_total,
+            "total": total,
         }
-        timings["overhead"] = t_total - timings["discretize"] - timings["update"] - timings["solve"]
-        result = Result(
-            status=status,
-            message=message,
-            X=ref.X,
-            U=ref.U,
-            s=ref.s,
-            p=ref.p,
-            extra=extra,
-            t=problem.time_offset + np.concatenate([[0.0], np.cumsum(ref.s)]),
-            cost=cost,
-            iterations=len(history),
-            history=tuple(history),
-            timings=timings,
-            defect=float(np.max(np.abs(model.defect))),
-            violation=_violation(problem, model),
-            problem_name=problem.name,
-            constants=values,
+        timings["overhead"] = total - timings["discretize"] - timings["update"] - timings["solve"]
+        ref = state.ref
+        return Result(
+            status=status, message=message, X=ref.X, U=ref.U, s=ref.s, p=ref.p, extra=state.extra,
+            t=self.problem.time_offset + np.concatenate([[0.0], np.cumsum(ref.s)]), cost=state.cost,
+            iterations=len(history), history=history, timings=timings, defect=state.infeas.defect_max,
+            violation=state.infeas.violation_max, cost_scale=state.cost_scale, accepted=state.accepted,
+            problem_name=self.problem.name, constants=dict(constants),
         )
-        log.footer(
-            f"{status.label} after {result.iterations} iterations in {1e3 * t_total:.1f} ms: {message}"
+
+    # -- pieces of a step ----------------------------------------------------
+    def _curvature(self, state: PTRState, constants: Mapping[str, np.ndarray]) -> dict[str, np.ndarray] | None:
+        """The factored, convexified Hessian blocks at the reference (none before any multipliers)."""
+        if self._hessian is None or state.multipliers is None:
+            return None
+        H = self._hessian(*self._model_args(state.ref, constants)[:4], self._jax_constants(constants),
+                          state.multipliers)
+        pos_i, pos_n = self._hessian_positions
+        blocks = {"intervals": np.asarray(H.interval)[:, pos_i[:, None], pos_i[None, :]],
+                  "nodes": np.asarray(H.node)[:, pos_n[:, None], pos_n[None, :]]}
+        return {tag: psd_factor(B) for tag, B in blocks.items()}
+
+    def _evaluate_trial(self, sol: SubproblemSolution, constants: Mapping[str, np.ndarray]) -> _Trial:
+        """The nonlinear functions at a subproblem's solution."""
+        point_h = sol.scaled
+        point = Guess(*self.scaling.from_scaled(*point_h))
+        model = self._evaluate(point, constants)
+        cost = sol.convex_cost + sum(float(np.sum(lin.value)) for lin in model.costs)
+        infeas = infeasibility(self.problem, model)
+        return _Trial(sol, point, point_h, model, cost, infeas, _nonfinite(self.problem, model, cost))
+
+    def _linearization_error(self, state: PTRState, trial: _Trial) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """The true rows minus their linearization about the reference, at the
+        trial point: the shifts of the second-order correction."""
+        dynamics = np.asarray(trial.model.defect, float).ravel() + np.asarray(trial.sol.nu, float).ravel()
+        packed = pack(self.problem, trial.point_h)
+        shifts = {}
+        for index, (_G, _g0, field_name, i, _cols) in enumerate(self.subproblem.con_groups):
+            lin_ref = getattr(state.model, field_name)[i]
+            true = np.asarray(getattr(trial.model, field_name)[i].value, float)
+            con = self.problem.nonconvex_constraints[i]
+            if field_name == "constraints":
+                rows = packed["nodes"][self.problem.node_indices(con)]
+            else:
+                rows = packed["intervals"][self.problem.interval_indices(con)]
+            coeff = np.asarray(lin_ref.coeff, float)
+            rows = np.repeat(rows, coeff.shape[0] // max(rows.shape[0], 1), axis=0)
+            shifts[index] = true - (np.einsum("ij,ij->i", coeff, rows) + np.asarray(lin_ref.offset, float))
+        return dynamics, shifts
+
+    def _refuse(self, state: PTRState, status: SubproblemStatus, message: str, rule: Any, timer: _Timer,
+                stop: Status | None) -> tuple[PTRState, IterationRecord]:
+        """A step the subproblem could not give: refused and the trust region
+        stiffened, or the solve stopped with ``stop`` when nothing can help."""
+        nan = float("nan")
+        record = IterationRecord(
+            iteration=state.iteration + 1, accepted=False, restoring=state.restoring, cost=nan, merit=nan,
+            predicted=nan, actual=nan, rho=nan, mu=nan, defect=nan, violation=nan, vc=nan, vb=nan, step=nan,
+            w_tr=state.w_tr, corrected=False, subproblem=status, **timer.split(nan),
         )
-        return result
+        halt = None if stop is None else (stop, f"iteration {record.iteration}: {stop.message} ({message})")
+        return state._replace(iteration=state.iteration + 1, w_tr=rule.judge(-np.inf, state.w_tr)[1],
+                              failures=state.failures + 1, last_issue=message, stop=halt), record
 
 
-#: Range of the per-node input trust-region factors: an input next to
-#: intervals of a second (where the mean is minutes) would otherwise be nearly
-#: free, and the subproblem near-degenerate in it (Clarabel then returns
-#: inaccurate solutions and the iterates chatter).
-INPUT_WEIGHT_RANGE = (0.25, 4.0)
+def _ratio(phi_ref: float, phi_new: float, predicted: float, problem: str) -> float:
+    """``rho = actual / predicted`` (``-inf`` for a non-finite point or a step that predicts nothing)."""
+    if problem or not np.isfinite(phi_new):
+        return -np.inf
+    actual = phi_ref - phi_new
+    if predicted > 0:
+        return actual / predicted
+    scale = max(abs(phi_ref), 1.0)
+    return 1.0 if abs(actual) <= 1e-12 * scale and abs(predicted) <= 1e-12 * scale else -np.inf
 
 
-def input_weights(s: np.ndarray) -> np.ndarray:
-    """``[N+1]``: how long each node's input acts, ``(s_{k-1} + s_k) / 2``
-    (one interval at the ends), over the mean interval, within
-    ``INPUT_WEIGHT_RANGE`` (``Settings.tr_inputs_by_interval``)."""
-    s = np.asarray(s, float)
-    padded = np.concatenate([[s[0]], s, [s[-1]]])
-    return np.clip(0.5 * (padded[:-1] + padded[1:]) / np.mean(s), INPUT_WEIGHT_RANGE[0], INPUT_WEIGHT_RANGE[1])
+def _restored(infeas: Infeasibility) -> bool:
+    """Whether a reference is close enough to feasible to optimize from."""
+    return infeas.defect_max <= RESTORATION_TOLERANCE and infeas.violation_max <= RESTORATION_TOLERANCE
 
 
-class _StallWatch:
-    """The loop's two watches over the accepted iterations of one solve:
-    ``Settings.stuck_iterations`` (stuck at an infeasible point: stop) and
-    ``Settings.tr_stall_iterations`` (a settled cost, not converged: stiffen)."""
-
-    def __init__(self, settings: Settings) -> None:
-        self.settings = settings
-        self.stuck_count = 0  # iterations in a row at w_tr_max or with a step below tol_step
-        self.infeasibility_then = float("inf")  # the infeasibility when that stretch began
-        self.costs: list[float] = []  # since the last stiffening
-
-    def stuck(self, w_tr: float, step: float, infeasibility: float) -> int:
-        """The length of the stuck stretch when the solve should stop, else 0."""
-        st = self.settings
-        if not st.stuck_iterations or not (w_tr >= st.w_tr_max or step <= st.tol_step):
-            self.stuck_count = 0
-            return 0
-        self.stuck_count += 1
-        if self.stuck_count == 1:
-            self.infeasibility_then = infeasibility
-        if self.stuck_count < st.stuck_iterations:
-            return 0
-        if infeasibility > 0.9 * self.infeasibility_then:
-            return self.stuck_count
-        self.stuck_count = 0  # still improving: watch the next stretch
-        return 0
-
-    def flat_cost(self, cost: float) -> bool:
-        """Whether the cost has settled over the last ``tr_stall_iterations`` iterations."""
-        n = self.settings.tr_stall_iterations
-        if not n:
-            return False
-        self.costs = [*self.costs[-(n - 1):], cost] if n > 1 else [cost]
-        settled = max(self.costs) - min(self.costs) <= n * self.settings.tol_cost * max(1.0, abs(cost))
-        if len(self.costs) == n and settled:
-            self.costs = []
-            return True
-        return False
+def _feasible(infeas: Infeasibility | None, record: IterationRecord, settings: Settings) -> bool:
+    """The convergence test's feasibility part, at the reference (``infeas``) or at the record's accepted point."""
+    if infeas is None:
+        return (record.defect <= settings.tol_defect and record.violation <= settings.tol_feasibility
+                and record.vc <= settings.tol_virtual and record.vb <= settings.tol_virtual)
+    return infeas.defect_max <= settings.tol_defect and infeas.violation_max <= settings.tol_feasibility
 
 
-def _adapt_weight(
-    w_tr: float, step: np.ndarray, last: np.ndarray | None, model_error: float, settings: Settings
-) -> float:
-    """One update of the trust-region weight (``Settings.adapt_w_tr``).
-
-    ``model_error`` is the dynamics defect after the step that the virtual
-    control does not account for, over the step (both scaled, infinity norms):
-    the relative error of the linearization over that step. Above
-    ``tr_model_error`` the step went beyond where the linearization holds:
-    stiffen. A step that reverses the previous one means the iterates
-    oscillate: stiffen. A step that continues the previous one without
-    shrinking much (to less than half), while the linearization is accurate
-    (error below a tenth of ``tr_model_error``), means they crawl at the pace
-    the trust region allows: relax. Anything else: keep.
-    """
-    if model_error > settings.tr_model_error:
-        return min(w_tr * settings.tr_factor, settings.w_tr_max)
-    if last is None:
-        return w_tr
-    n_step, n_last = float(np.linalg.norm(step)), float(np.linalg.norm(last))
-    if n_step == 0.0 or n_last == 0.0:
-        return w_tr
-    cosine = float(step @ last) / (n_step * n_last)
-    if cosine < -settings.tr_cosine:
-        return min(w_tr * settings.tr_factor, settings.w_tr_max)
-    crawling = cosine > settings.tr_crawl_cosine and n_step > settings.tr_crawl_ratio * n_last
-    if crawling and model_error < 0.1 * settings.tr_model_error:
-        return max(w_tr / settings.tr_factor, settings.w_tr_min)
-    return w_tr
-
-
-def _violation(problem: Problem, model: Model) -> float:
-    """Largest scaled violation of the non-convex constraints at the model's
-    reference, at the nodes and between them."""
-    worst = 0.0
-    for con, at_nodes, between in zip(
-        problem.nonconvex_constraints, model.constraints, model.interval_constraints, strict=True
-    ):
+def _nonfinite(problem: Problem, model: Model, cost: float) -> str:
+    """A message naming the function that evaluated to a non-finite number, or ``""``."""
+    if not np.all(np.isfinite(model.defect)) or not np.all(np.isfinite(model.dyn_coeff)):
+        return f"non-finite dynamics of problem {problem.name!r} at the step's point"
+    for con, at_nodes, between in zip(problem.nonconvex_constraints, model.constraints, model.interval_constraints,
+                                      strict=True):
         for lin in (at_nodes, between):
-            val = np.asarray(lin.value)
-            if val.size:
-                v = np.max(val) if con.kind is ConstraintKind.INEQUALITY else np.max(np.abs(val))
-                worst = max(worst, float(v))
-    return worst
+            if not (np.all(np.isfinite(lin.value)) and np.all(np.isfinite(lin.coeff))):
+                return f"non-finite constraint {con.name!r} at the step's point"
+    for item, lin in zip(problem.nonconvex_costs, model.costs, strict=True):
+        if not (np.all(np.isfinite(lin.value)) and np.all(np.isfinite(lin.coeff))):
+            return f"non-finite cost {item.name!r} at the step's point"
+    if not np.isfinite(cost):
+        return "non-finite convex cost at the step's point"
+    return ""
+
+
+class _Timer:
+    """Seconds spent in each named part of an iteration."""
+
+    def __init__(self) -> None:
+        self.start = time.perf_counter()
+        self.parts = {"discretize": 0.0, "update": 0.0, "solve": 0.0}
+
+    @contextmanager
+    def __call__(self, part: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.parts[part] += time.perf_counter() - t0
+
+    def split(self, solver_time: float) -> dict[str, float]:
+        total = time.perf_counter() - self.start
+        return {"t_discretize": self.parts["discretize"], "t_update": self.parts["update"],
+                "t_solve": self.parts["solve"], "t_solver": solver_time,
+                "t_other": max(total - sum(self.parts.values()), 0.0)}
 
 
 def solve(problem: Problem, settings: Settings | None = None, **kwargs: object) -> Result:
     """Compile a :class:`Solver` for ``problem`` and solve it once."""
     return Solver(problem, settings).solve(**kwargs)
+
+

@@ -10,11 +10,12 @@ class Status(enum.Enum):
 
     CONVERGED = (
         "converged",
-        "step or cost change, virtual control, buffers and dynamics defect are all below their tolerances",
+        "the predicted decrease of the merit function, the dynamics defect, the non-convex violation and the "
+        "virtual control and buffers are all below their tolerances",
     )
     MAX_ITERATIONS = (
         "max_iterations",
-        "not converged within max_iterations: raise it, try another starting w_tr, or improve the initial guess",
+        "not converged within max_iterations: raise it, or improve the initial guess",
     )
     SUBPROBLEM_INFEASIBLE = (
         "subproblem_infeasible",
@@ -26,9 +27,15 @@ class Status(enum.Enum):
     )
     STALLED = (
         "stalled",
-        "the iterates stand still (or the trust region is at w_tr_max) and the defect, virtual control and "
-        "violations stopped improving: stuck away from a feasible point (the problem may be infeasible); "
-        "try another starting w_tr or a better guess",
+        "the trust region reached w_tr_max and its step was still refused: no step the linearization can "
+        "predict improves the merit function (a point that is not feasible may be a local minimum of the "
+        "infeasibility: the problem may be infeasible); try a better guess",
+    )
+    NONFINITE = (
+        "nonfinite",
+        "the dynamics, a constraint or a cost evaluated to a non-finite number at the last step, and at every "
+        "shorter step tried: check the function named in the message for a division by zero, a log or sqrt of "
+        "a negative number, or an overflow",
     )
     SUBPROBLEM_FAILED = (
         "subproblem_failed",

@@ -3,23 +3,27 @@
 In scaled variables ``z_hat`` (see :mod:`ptr.scaling`) and about a reference
 ``z_hat_ref`` it reads
 
-    minimize    J_convex(z) + sum_i L_i(z_hat)                (linearized costs)
-                + w_vc * ||nu||_1                             (virtual control)
-                + w_vb * (sum(zeta_ineq) + ||zeta_eq||_1)     (virtual buffers)
-                + w_tr * ||z_hat - z_hat_ref||_2^2            (soft trust region)
-    subject to  x_hat_{k+1} = M_k z_hat_k + w_hat_k + nu_k    (eq. 23, scaled)
+    minimize    J_convex(z) + sum_i L_i(z_hat)                 (linearized costs)
+                + 0.5 sum_k ||R_k (z_hat_k - z_hat_ref_k)||^2  (curvature, ptr.curvature)
+                + sigma w_vc ||nu||_1                          (virtual control)
+                + sigma w_vb (sum(zeta_ineq) + ||zeta_eq||_1)  (virtual buffers)
+                + sigma w_tr ||z_hat - z_hat_ref||_M^2         (soft trust region)
+    subject to  x_hat_{k+1} = M_k z_hat_k + w_hat_k + nu_k     (eq. 23, scaled)
                 G z_hat + g_offset <= zeta_ineq,  zeta_ineq >= 0
                 H z_hat + h_offset  = zeta_eq
                 bounds, boundary values, time mesh, plugin's convex constraints.
 
-With Clarabel (``Settings.direct_rows``, the default) the rows of eq. 23 and
-of the linearized constraints are not CVXPY parameters: they are kept as
-:class:`ptr.assembly.RowBlock` and stacked onto CVXPY's conic data at each
-solve (:mod:`ptr.assembly` says why). Otherwise every product of a parameter
-with a variable is a single elementwise ``multiply`` of a parameter matrix
-with a row-gathered variable matrix, so the whole problem is vectorized (no
-per-node Python loop). Either way only values change between iterations and
-between solves.
+``sigma`` is the solve's cost scale (:attr:`ptr.result.Result.cost_scale`):
+the penalties and the trust region are weighed in units of the cost, so that
+their weights mean the same on every problem. With Clarabel
+(``Settings.direct_rows``, the default) the rows that change every iteration
+(eq. 23, the linearized constraints, the curvature rows) are not CVXPY
+parameters: they are kept as :class:`ptr.assembly.RowBlock` and stacked onto
+CVXPY's conic data at each solve (:mod:`ptr.assembly` says why). Otherwise
+every product of a parameter with a variable is a single elementwise
+``multiply`` of a parameter matrix with a row-gathered variable matrix, so the
+whole problem is vectorized (no per-node Python loop). Either way only values
+change between iterations and between solves.
 """
 
 from __future__ import annotations
@@ -27,13 +31,14 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, NamedTuple
 
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
 from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
+from ptr.curvature import Multipliers
 from ptr.linearize import Model
 from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
@@ -49,7 +54,19 @@ class StructureError(ValueError):
 
 @dataclass(frozen=True)
 class SubproblemSolution:
-    """One subproblem's outcome, in scaled variables (``None`` when unusable)."""
+    """One subproblem's outcome, in scaled variables (``None`` when unusable).
+
+    Attributes:
+        status, message: the backend's outcome, mapped explicitly.
+        Xh, Uh, sh, ph, extra: the solution (scaled; ``extra`` physical).
+        cost: the model's cost, convex terms plus linearized non-convex ones.
+        convex_cost: the convex terms alone (exact at the solution).
+        curvature: the curvature term ``0.5 ||R (z - z_ref)||^2``.
+        vc_l1, vc_max, vb_l1, vb_max: norms of the virtual control and buffers.
+        tr_term: the trust-region term (with the cost scale).
+        nu: ``[N, nx]`` the scaled virtual control.
+        solver_time: seconds inside the backend.
+    """
 
     status: SubproblemStatus
     Xh: np.ndarray | None
@@ -64,7 +81,15 @@ class SubproblemSolution:
     tr_term: float
     solver_time: float
     message: str = ""
-    nu: np.ndarray | None = None  # [N, nx] scaled virtual control
+    nu: np.ndarray | None = None
+    curvature: float = 0.0
+    vc_max: float = float("nan")
+    vb_max: float = float("nan")
+
+    @property
+    def scaled(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(Xh, Uh, sh, ph)``."""
+        return self.Xh, self.Uh, self.sh, self.ph
 
 
 def _scaled_bounds(
@@ -83,6 +108,16 @@ def _scaled_bounds(
     return out
 
 
+def pack(problem: Problem, ref_h: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
+    """The packed scaled interval rows ``(x_k, u_k, u_{k+1}, s_k, p)`` and node
+    rows ``(x_k, u_k, p)`` of ``ref_h = (Xh, Uh, sh, ph)``."""
+    Xh, Uh, sh, ph = (np.asarray(a, float) for a in ref_h)
+    N = problem.N
+    Z = np.concatenate([Xh[:-1], Uh[:-1], Uh[1:], sh[:, None], np.broadcast_to(ph, (N, ph.size))], axis=1)
+    Zn = np.concatenate([Xh, Uh, np.broadcast_to(ph, (N + 1, ph.size))], axis=1)
+    return {"intervals": Z, "nodes": Zn}
+
+
 def _active(coeff: np.ndarray, cols: Columns) -> np.ndarray:
     coeff = np.asarray(coeff)
     bad = cols.dropped_nonzero(coeff)
@@ -94,15 +129,34 @@ def _active(coeff: np.ndarray, cols: Columns) -> np.ndarray:
     return coeff if cols.dense else coeff[:, cols.active]
 
 
+class CurvatureBlock(NamedTuple):
+    """The curvature rows of one kind of block (``tag``: ``"intervals"`` or
+    ``"nodes"``): variable ``r``, its coefficients and offsets, and the packed
+    columns ``active`` they use."""
+
+    tag: str
+    r: cp.Variable
+    coeff: Any
+    offset: Any
+    active: np.ndarray
+
+
 class Subproblem:
     """The parametrized convex subproblem of one :class:`ptr.problem.Problem`."""
 
     def __init__(
-        self, problem: Problem, scaling: AffineScaling, settings: Settings, samples: tuple[Model, ...] = ()
+        self,
+        problem: Problem,
+        scaling: AffineScaling,
+        settings: Settings,
+        samples: tuple[Model, ...] = (),
+        curvature_columns: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """``samples``: models evaluated at a few points; when given, each block
         of linearization rows gets parameters only for the columns non-zero in
-        one of them (:mod:`ptr.structure`); otherwise every column does."""
+        one of them (:mod:`ptr.structure`); otherwise every column does.
+        ``curvature_columns``: the packed interval and node columns the
+        curvature blocks of :mod:`ptr.curvature` use (none: no curvature term)."""
         self.problem = problem
         self.scaling = scaling
         self.settings = settings
@@ -122,7 +176,6 @@ class Subproblem:
         # Reference (scaled), premultiplied by the square root of each entry's
         # trust-region weight, so that the weights can change without a product
         # of two parameters (DPP).
-        self.sqrt_w_tr = cp.Parameter(nonneg=True, name="sqrt_w_tr", value=np.sqrt(settings.w_tr))
         self.sqrt_w_x = cp.Parameter((N + 1, nx), nonneg=True, name="sqrt_w_x")
         self.sqrt_w_u = cp.Parameter((N + 1, nu), nonneg=True, name="sqrt_w_u")
         self.sqrt_w_s = cp.Parameter(N, nonneg=True, name="sqrt_w_s")
@@ -131,6 +184,10 @@ class Subproblem:
         self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
         self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
         self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
+
+        # The penalty weights times the cost scale.
+        self.w_vc = cp.Parameter(nonneg=True, name="w_vc", value=settings.w_vc)
+        self.w_vb = cp.Parameter(nonneg=True, name="w_vb", value=settings.w_vb)
 
         # Runtime constants as parameters, for the plugin's convex part.
         self.constants = {
@@ -223,7 +280,9 @@ class Subproblem:
         self.con_groups: list[tuple[cp.Parameter, cp.Parameter, str, int, Columns]] = []
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
         self.buffer_names: list[str] = []
-        for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self._output_sizes(), strict=True)):
+        #: Outputs per point of each non-convex constraint.
+        self.output_sizes = self._output_sizes()
+        for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self.output_sizes, strict=True)):
             parts = []
             if con.on_nodes:
                 parts.append(("constraints", problem.node_indices(con), m, Zn, zn_labels, "nodes"))
@@ -263,7 +322,9 @@ class Subproblem:
                 self.buffers.append((zeta, con.kind))
                 self.buffer_names.append(f"{con.name} ({tag})")
 
-        # Bounds, boundary values, time mesh.
+        # Bounds, boundary values, time mesh, the plugin's convex constraints:
+        # every reference after the first step meets them.
+        n_before = len(constraints)
         constraints += _scaled_bounds(self.Xh, problem.x_bounds, (N + 1, nx), sc.x_scale, sc.x_center)
         constraints += _scaled_bounds(self.Uh, problem.u_bounds, (N + 1, nu), sc.u_scale, sc.u_center)
         if n_p:
@@ -285,6 +346,7 @@ class Subproblem:
                 constraints.append(cp.diff(self.sh) == 0)
         if problem.convex_constraints is not None:
             constraints += list(problem.convex_constraints(self.variables))
+        self.convex_part = constraints[n_before:]
 
         # Cost.
         convex_cost = problem.convex_cost(self.variables) if problem.convex_cost is not None else cp.Constant(0.0)
@@ -301,50 +363,29 @@ class Subproblem:
             self.cost_cols.append(cols)
             self.cost_coeff.append(Gc)
             self.cost_offset.append(c0)
-        # Curvature of the Lagrangian (ptr.curvature): rows r = R_k (z_hat_k - z_hat_ref_k),
-        # with 0.5 ||r||^2 in the objective.
-        self.curvature_blocks: list[tuple[str, cp.Variable, Values | cp.Parameter, Values | cp.Parameter,
-                                          np.ndarray]] = []
+        # Curvature of the Lagrangian (ptr.curvature): rows r = R_k (z_hat_k - z_hat_ref_k)
+        # over the columns its Hessian blocks can use, with 0.5 ||r||^2 in the objective.
+        self.curvature_blocks: list[CurvatureBlock] = []
         curvature_terms = []
-        if settings.curvature:
-            interval_support = [self.dyn_cols.active] + [
-                cols.active for _, _, field_name, _, cols in self.con_groups if field_name == "interval_constraints"]
-            node_support = [cols.active for _, _, field_name, _, cols in self.con_groups
-                            if field_name == "constraints"]
-            node_support += [cols.active for cols in self.cost_cols]
-            for tag, V, support, n_blocks in (("intervals", Z, interval_support, N),
-                                              ("nodes", Zn, node_support, N + 1)):
-                if not support:
-                    continue
-                act = np.unique(np.concatenate(support))
-                R = n_blocks * act.size
-                block_rows = np.repeat(np.arange(n_blocks), act.size)
-                r = cp.Variable(R, name=f"curvature_{tag}")
-                if self.direct:
-                    coeff, offset = Values((R, act.size), f"R_{tag}"), Values((R,), f"r0_{tag}")
-                    slot, flat = refs(V, block_rows, act)
-                    blocks.append(RowBlock(f"curvature ({tag})", True, coeff, offset, ref_vars, slot, flat,
-                                           [(r, np.arange(R), -1.0)]))
-                else:
-                    coeff = cp.Parameter((R, act.size), name=f"R_{tag}")
-                    offset = cp.Parameter(R, name=f"r0_{tag}")
-                    constraints.append(
-                        r == cp.sum(cp.multiply(coeff, V[block_rows][:, act]), axis=1) + offset)
-                self.curvature_blocks.append((tag, r, coeff, offset, act))
-                curvature_terms.append(0.5 * cp.sum_squares(r))
-        if getattr(settings, "curvature_global", False):
-            sizes = [(N + 1) * nx, (N + 1) * nu, N, n_p]
-            n_g = sum(sizes)
-            slot = np.concatenate([np.full(n, i) for i, n in enumerate(sizes)])
-            flat = np.concatenate([np.arange(n) for n in sizes])
-            slot, flat = np.tile(slot, (n_g, 1)), np.tile(flat, (n_g, 1))
-            r = cp.Variable(n_g, name="curvature_global")
-            coeff, offset = Values((n_g, n_g), "R_global"), Values((n_g,), "r0_global")
-            blocks.append(RowBlock("curvature (global)", True, coeff, offset, ref_vars, slot, flat,
-                                   [(r, np.arange(n_g), -1.0)]))
-            self.curvature_global = (r, coeff, offset)
+        for tag, V, act, n_blocks in zip(("intervals", "nodes"), (Z, Zn), curvature_columns or (), (N, N + 1),
+                                         strict=False):
+            act = np.asarray(act, int)
+            if not act.size:
+                continue
+            R = n_blocks * act.size
+            block_rows = np.repeat(np.arange(n_blocks), act.size)
+            r = cp.Variable(R, name=f"curvature_{tag}")
+            if self.direct:
+                coeff, offset = Values((R, act.size), f"R_{tag}"), Values((R,), f"r0_{tag}")
+                slot, flat = refs(V, block_rows, act)
+                blocks.append(RowBlock(f"curvature ({tag})", True, coeff, offset, ref_vars, slot, flat,
+                                       [(r, np.arange(R), -1.0)]))
+            else:
+                coeff = cp.Parameter((R, act.size), name=f"R_{tag}")
+                offset = cp.Parameter(R, name=f"r0_{tag}")
+                constraints.append(r == cp.sum(cp.multiply(coeff, V[block_rows][:, act]), axis=1) + offset)
+            self.curvature_blocks.append(CurvatureBlock(tag, r, coeff, offset, act))
             curvature_terms.append(0.5 * cp.sum_squares(r))
-
         self.convex_cost_expr = convex_cost
         self.cost_expr = convex_cost + lin_cost
         self.vc_expr = cp.norm1(self.nu_vc)
@@ -359,22 +400,9 @@ class Subproblem:
         if n_p:
             tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_p, self.ph) - self.pw_ref))
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])
-        penalty = settings.w_vc * self.vc_expr + settings.w_vb * self.vb_expr
-        if getattr(settings, "penalty_al", False):
-            # Augmented-Lagrangian penalty of the virtual control and buffers:
-            # lam . v + (w / 2) ||v||^2 per block, lam a parameter, w a scalar parameter.
-            self.al_w = cp.Parameter(nonneg=True, name="al_w", value=1.0)
-            self.al_lam: dict[str, cp.Parameter] = {}
-            terms = []
-            for name, var in [("dynamics", self.nu_vc)] + [
-                    (f"{n}", z) for n, (z, _k) in zip(self.buffer_names, self.buffers, strict=True)]:
-                lam = cp.Parameter(var.size, name=f"lam_{name}", value=np.zeros(var.size))
-                self.al_lam[name] = lam
-                terms.append(lam @ var + 0.5 * self.al_w * cp.sum_squares(var))
-            penalty = cp.sum(cp.hstack(terms)) if len(terms) > 1 else terms[0]
-        self.penalty_expr = penalty
-        objective = (self.cost_expr + penalty + self.tr_expr
-                     + sum(curvature_terms, cp.Constant(0.0)))
+        self.curvature_expr = sum(curvature_terms, cp.Constant(0.0))
+        objective = (self.cost_expr + self.w_vc * self.vc_expr + self.w_vb * self.vb_expr + self.tr_expr
+                     + self.curvature_expr)
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
         self.rows = DirectRows(blocks) if self.direct else None
         if not self.cvx.is_dpp():
@@ -422,29 +450,43 @@ class Subproblem:
     def update(
         self,
         model: Model,
-        Xh_ref: np.ndarray,
-        Uh_ref: np.ndarray,
-        sh_ref: np.ndarray,
-        ph_ref: np.ndarray,
+        ref_h: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         constants: dict[str, np.ndarray],
+        *,
         w_tr: float,
-        u_weight: np.ndarray | None = None,
+        w_vc: float,
+        w_vb: float,
+        metric: tuple[np.ndarray, ...] | None = None,
+        curvature: dict[str, np.ndarray] | None = None,
     ) -> None:
-        """Load one iteration's parameter values (no recompilation);
-        ``u_weight[N+1]`` multiplies the trust-region weight of each node's input.
+        """Load one iteration's values (no recompilation): the linearization
+        ``model`` about the scaled reference ``ref_h = (Xh, Uh, sh, ph)``, the
+        trust-region weight ``w_tr`` and per-entry ``metric`` (``(Wx, Wu, Ws,
+        Wp)``, default the identity), the penalty weights ``w_vc`` and
+        ``w_vb`` of the virtual control and buffers (all in the objective's
+        units), and the curvature factors ``{tag: R[n, a, a]}`` (default none).
 
         Raises :class:`StructureError` when a left-out column is non-zero."""
         self.dyn_coeff.value = _active(model.dyn_coeff, self.dyn_cols)
-        self.dyn_offset.value = np.asarray(model.dyn_offset)
+        self.dyn_offset.value = np.asarray(model.dyn_offset, float).copy()
         for G, g0, field_name, i, cols in self.con_groups:
             lin = getattr(model, field_name)[i]
             G.value = _active(lin.coeff, cols)
-            g0.value = np.asarray(lin.offset)
+            g0.value = np.asarray(lin.offset, float).copy()
         for Gc, c0, lin, cols in zip(self.cost_coeff, self.cost_offset, model.costs, self.cost_cols, strict=True):
             Gc.value = _active(lin.coeff, cols)
             c0.value = np.asarray(lin.offset)
-        self.set_trust_region(w_tr, Xh_ref, Uh_ref, sh_ref, ph_ref, u_weight)
+        self.w_vc.value = w_vc
+        self.w_vb.value = w_vb
+        self._set_trust_region(w_tr, ref_h, metric)
+        packed = pack(self.problem, ref_h)
+        for block in self.curvature_blocks:
+            a = block.active.size
+            R = np.zeros((packed[block.tag].shape[0], a, a)) if curvature is None else np.asarray(curvature[block.tag])
+            block.coeff.value = R.reshape(-1, a)
+            block.offset.value = -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1)
         sc = self.scaling
+        Xh_ref, Uh_ref, sh_ref, ph_ref = ref_h
         self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
         self.ref.U.value = Uh_ref * sc.u_scale + sc.u_center
         self.ref.s.value = sh_ref * sc.s_scale + sc.s_center
@@ -453,57 +495,82 @@ class Subproblem:
         for name, param in self.constants.items():
             param.value = constants[name]
 
-    def set_trust_region(
-        self,
-        w_tr: float,
-        Xh_ref: np.ndarray,
-        Uh_ref: np.ndarray,
-        sh_ref: np.ndarray,
-        ph_ref: np.ndarray,
-        u_weight: np.ndarray | None = None,
-        metric: tuple[np.ndarray, ...] | None = None,
+    def _set_trust_region(
+        self, w: float, ref_h: tuple[np.ndarray, ...], metric: tuple[np.ndarray, ...] | None
     ) -> None:
-        """Set the trust region's weights and centre (scaled reference): ``w_tr``
-        times the identity, ``u_weight[N+1]`` multiplying each node's input
-        weight, plus ``metric = (Wx[N+1, nx], Wu[N+1, nu], Ws[N], Wp[np])``
-        per-entry weights when given."""
-        shapes = (Xh_ref.shape, Uh_ref.shape, sh_ref.shape, ph_ref.shape)
-        W = [np.full(shape, float(w_tr)) for shape in shapes]
-        if u_weight is not None:
-            W[1] = W[1] * np.asarray(u_weight, float)[:, None]
-        if metric is not None:
-            W = [a + np.asarray(m, float) for a, m in zip(W, metric, strict=True)]
-        self.sqrt_w_tr.value = float(np.sqrt(w_tr))
+        """The trust region's per-entry weights ``w * metric`` (``w`` alone
+        without a metric) and its centre, the scaled reference."""
+        weights = metric if metric is not None else tuple(np.ones(np.shape(r)) for r in ref_h)
         for param, ref_param, weight, ref in zip(
             (self.sqrt_w_x, self.sqrt_w_u, self.sqrt_w_s, self.sqrt_w_p),
-            (self.Xw_ref, self.Uw_ref, self.sw_ref, self.pw_ref), W, (Xh_ref, Uh_ref, sh_ref, ph_ref), strict=True,
+            (self.Xw_ref, self.Uw_ref, self.sw_ref, self.pw_ref), weights, ref_h, strict=True,
         ):
             if param is None:
                 continue
-            root = np.sqrt(weight)
+            root = np.sqrt(w * np.asarray(weight, float))
             param.value = root
             ref_param.value = root * ref
 
-    def set_curvature(self, factors: dict[str, np.ndarray], Zh_ref: dict[str, np.ndarray]) -> None:
-        """Load the curvature rows: ``factors[tag][n_blocks, a, a]`` (``R_k``) and
-        the scaled packed reference ``Zh_ref[tag][n_blocks, width]`` they are centred on."""
-        for tag, _r, coeff, offset, act in self.curvature_blocks:
-            R = np.asarray(factors[tag], float)
-            n, a, _ = R.shape
-            coeff.value = R.reshape(n * a, a)
-            offset.value = -np.einsum("kij,kj->ki", R, Zh_ref[tag][:, act]).reshape(n * a)
+    def evaluate_at(self, ref_h: tuple[np.ndarray, ...], model: Model, tol: float = 1e-6) -> tuple[float, bool]:
+        """``(J, meets)`` at the scaled point ``ref_h``: the true cost (convex
+        terms plus the non-convex costs of ``model``, ``nan`` when the convex
+        cost needs the plugin's extra variables) and whether the point meets
+        the convex constraints (within ``tol``), i.e. can be a reference the
+        merit function judges steps from."""
+        for var, value in zip((self.Xh, self.Uh, self.sh, self.ph), ref_h, strict=True):
+            if var is not None:
+                var.value = np.asarray(value, float)
+        for var in self.extra.values():
+            var.value = None
+        try:
+            convex = self.convex_cost_expr.value
+            meets = all(np.all(np.asarray(c.violation()) <= tol) for c in self.convex_part)
+        except (TypeError, ValueError):  # an expression of a variable without a value
+            convex, meets = None, False
+        cost = float(convex) + sum(float(np.sum(lin.value)) for lin in model.costs) if convex is not None else np.nan
+        return cost, bool(meets) and bool(np.isfinite(cost))
+
+    def shift_rows(self, dynamics: np.ndarray, constraints: dict[int, np.ndarray]) -> None:
+        """Add ``dynamics[N*nx]`` to the dynamics rows' offsets and
+        ``constraints[group]`` to the linearized constraint groups' offsets
+        (the second-order correction; the next :meth:`update` resets them)."""
+        self.dyn_offset.value = self.dyn_offset.value + np.asarray(dynamics, float)
+        for index, shift in constraints.items():
+            g0 = self.con_groups[index][1]
+            g0.value = g0.value + np.asarray(shift, float)
+
+    def multipliers(self) -> Multipliers:
+        """The last solve's multipliers of its linearized rows, laid out for
+        :mod:`ptr.curvature` (Lagrangian ``objective + y . row``, rows ``= 0``
+        or ``<= 0``)."""
+        pb = self.problem
+        N, nx = pb.N, pb.nx
+        duals = self.duals()
+        between = [np.zeros((N, m * con.on_intervals)) for con, m in zip(pb.nonconvex_constraints,
+                                                                            self.output_sizes, strict=True)]
+        nodes = [np.zeros((N + 1, m)) for m in self.output_sizes]
+        for name, (_G, _g0, field_name, i, _cols) in zip(self.buffer_names, self.con_groups, strict=True):
+            y = duals[name]
+            if field_name == "constraints":
+                idx = pb.node_indices(pb.nonconvex_constraints[i])
+                nodes[i][idx] = y.reshape(idx.size, -1)
+            else:
+                idx = pb.interval_indices(pb.nonconvex_constraints[i])
+                between[i][idx] = y.reshape(idx.size, -1)
+        return Multipliers(duals["dynamics"].reshape(N, nx), tuple(between), tuple(nodes))
 
     def duals(self) -> dict[str, np.ndarray]:
-        """Multipliers of the last solve's linearization rows by block name, with the
-        Lagrangian ``objective + y . row`` (rows ``= 0`` or ``<= 0``)."""
+        """Multipliers of the last solve's linearization rows by block name
+        (``"dynamics"``, ``"<constraint> (nodes)"``, ``"<constraint> (between)"``),
+        with the Lagrangian ``objective + y . row`` (rows ``= 0`` or ``<= 0``)."""
+        names = ["dynamics", *self.buffer_names]
         if self.rows is not None:
-            return dict(self.row_duals)
+            return {name: self.row_duals[name] for name in names}
         out = {}
-        for name, index in self.row_constraints.items():
-            con = self.cvx.constraints[index]
-            value = np.asarray(con.dual_value, float).ravel()
+        for name in names:
+            con = self.cvx.constraints[self.row_constraints[name]]
             # CVXPY: ``lhs == rhs`` and ``lhs <= rhs`` carry y with ``+ y (lhs - rhs)``.
-            out[name] = value
+            out[name] = np.asarray(con.dual_value, float).ravel()
         return out
 
     def _solve_direct(self) -> None:
@@ -586,4 +653,7 @@ class Subproblem:
             solver_time=solver_time,
             message=message,
             nu=np.array(self.nu_vc.value).reshape(self.problem.N, self.problem.nx),
+            curvature=float(self.curvature_expr.value),
+            vc_max=float(np.max(np.abs(self.nu_vc.value))),
+            vb_max=max((float(np.max(np.abs(z.value))) for z, _k in self.buffers), default=0.0),
         )

@@ -59,16 +59,8 @@ import ptr
 from problems.monitoring.recovery import SORTIE_SETTINGS, UavTrajectory
 from problems.monitoring.uav import UavParameters, energy_augmented_dynamics
 
-#: PTR settings for launches (29): those of the sorties (recovery.py) with
-#: exact penalties of 1e2 (the dynamics' and the start condition's multipliers
-#: are below 1 in the normalized cost; at 1e3 / 1e4 Clarabel needed 100-200
-#: iterations per subproblem and often stopped inaccurate), and a trust region
-#: that starts low and may relax much further and sooner (near the solution the
-#: energy's curvature term, not the trust region, should be the step's metric;
-#: held at 1e-4 the trust region made PTR crawl at a few percent per iteration).
-LAUNCH_SETTINGS = dataclasses.replace(
-    SORTIE_SETTINGS, w_vc=1e2, w_vb=1e2, w_tr=1e-4, w_tr_min=1e-7, tr_crawl_ratio=0.5
-)
+#: PTR settings for launches (29): those of the sorties (recovery.py).
+LAUNCH_SETTINGS = SORTIE_SETTINGS
 
 #: Least weight of the energy's curvature (s of arrival per unit of energy,
 #: times w_t^l; an active budget's multiplier is ~1 / v^2, ~3e-3 here): with

@@ -29,7 +29,7 @@ from problems.monitoring.launch import LaunchPlan, LaunchPlanner
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
 from problems.monitoring.scenario import Scenario
-from problems.monitoring.ugv import UGV_SETTINGS, UGV_W_TR_LADDER, WindowLayout, ugv_problem, window_layout
+from problems.monitoring.ugv import UGV_SETTINGS, WindowLayout, ugv_problem, window_layout
 
 
 @dataclass(frozen=True)
@@ -144,11 +144,8 @@ def plan_ugv(
     verbose: bool = False,
     settings: ptr.Settings | None = None,
     layout: WindowLayout | None = None,
-    ladder: tuple[float, ...] = UGV_W_TR_LADDER,
 ) -> UgvPlan:
-    """Step 2 of Algorithm 1: solve (26) for ``scenario``; when PTR does not
-    converge, solve again from the guess with each starting ``w_tr`` of
-    ``ladder`` in turn (``()``: once only)."""
+    """Step 2 of Algorithm 1: solve (26) for ``scenario``."""
     layout = layout or window_layout(scenario, law)
     kwargs = {} if between_nodes is None else {"between_nodes": between_nodes}
     problem = ugv_problem(scenario, law, layout, **kwargs)
@@ -158,16 +155,8 @@ def plan_ugv(
     t0 = time.perf_counter()
     solver = ptr.Solver(problem, settings)
     compile_s = time.perf_counter() - t0
-    attempts = [solver.solve()]
-    # A solve that stalls or runs out of iterations is started again from the
-    # guess with the next starting trust-region weight (same compiled solver).
-    for w_tr in ladder:
-        if attempts[-1].converged:
-            break
-        if w_tr == settings.w_tr or not settings.w_tr_min <= w_tr <= settings.w_tr_max:
-            continue
-        attempts.append(solver.solve(settings=dataclasses.replace(settings, w_tr=w_tr)))
-    result = next((r for r in attempts if r.converged), attempts[-1])
+    result = solver.solve()
+    attempts = (result,)
     gamma = return_budgets(scenario, law, result.X, layout.windows, np.asarray(result.p, float))
     return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase,
                    tuple(attempts))

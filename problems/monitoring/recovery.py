@@ -196,13 +196,10 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
     )
 
 
-#: PTR settings for sorties. Their costs are normalized to O(1), so a cost
-#: change of 1e-6 is physically nothing (a millisecond of flight); the virtual
-#: control penalty 1e3 is ample for exactness here and kinder to Clarabel than
-#: the core's default 1e4 (which failed numerically on some first iterations);
-#: 20 RK4 substeps and a per-interval defect below 1e-7 (0.1 mm, 0.5 mm/s) keep a
-#: single-shooting re-integration of a whole sortie within 1e-6 of its scales.
-SORTIE_SETTINGS = ptr.Settings(verbose=False, w_vc=1e3, tol_cost=1e-6, tol_defect=1e-7, rk4_substeps=20)
+#: PTR settings for sorties: 20 RK4 substeps and a per-interval defect below
+#: 1e-7 (0.1 mm, 0.5 mm/s) keep a single-shooting re-integration of a whole
+#: sortie within 1e-6 of its scales.
+SORTIE_SETTINGS = ptr.Settings(verbose=False, tol_defect=1e-7, rk4_substeps=20)
 
 
 class RecoveryPlanner:

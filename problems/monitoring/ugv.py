@@ -50,38 +50,9 @@ import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
 
-#: PTR settings for the UGV plan. Its cost is normalized to O(1) (1e-5 of it is
-#: about 0.07 s of T_f) and, with the continuous-time constraints, PTR ends in
-#: a long crawl along nearly flat directions (how the window's T_min splits
-#: between its intervals, where nodes sit along the path), gaining a few
-#: hundredths of a second of T_f per iteration: tol_cost 1e-5 stops it there.
-#: A scaled defect of 1e-5 is 0.1 m in position, well inside the plan
-#: checker's 1 m. The trust-region weight may not relax below 1e-3: at 2e-4 the
-#: steps grew past where the turning dynamics' linearization holds and PTR
-#: diverged. Generated scenarios need up to ~500 iterations (4 of 10 in a
-#: sweep had not converged at 500): the cap is 800. 40 RK4 substeps per
-#: (minutes-long) interval keep the turning dynamics accurate to millimetres.
-UGV_SETTINGS = ptr.Settings(
-    verbose=False,
-    tol_cost=1e-5,
-    tol_defect=1e-5,
-    max_iterations=800,
-    rk4_substeps=40,
-    w_tr=1e-2,
-    w_tr_min=1e-3,
-    tr_inputs_by_interval=True,
-    # A tail that drifts at the cost tolerance with steps that keep the
-    # defect just above its own (generated seed 1013: 800 iterations without
-    # converging) is stiffened every 10 iterations, and then settles.
-    tr_stall_iterations=10,
-)
-
-#: Starting trust-region weights :func:`problems.monitoring.mission.plan_ugv`
-#: tries in turn after a solve that does not converge (the first is
-#: ``UGV_SETTINGS.w_tr``'s own). A weak trust region makes fast progress but
-#: can overshoot into a region where the linearization fails (generated seed
-#: 1009 stalls from 1e-2 and converges from 1.0).
-UGV_W_TR_LADDER = (1.0, 0.1)
+#: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
+#: keep the turning dynamics accurate to millimetres.
+UGV_SETTINGS = ptr.Settings(verbose=False, rk4_substeps=40)
 
 
 @dataclass(frozen=True)
