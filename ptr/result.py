@@ -16,9 +16,6 @@ class IterationRecord:
     Attributes:
         iteration: 1-based index.
         accepted: whether the step became the new reference.
-        restoring: the step only sought feasibility (the reference was far
-            from dynamically feasible; the merit function was then the
-            infeasibility alone, and the cost was left out of the subproblem).
         cost: the true cost ``J`` at the step's point (convex terms plus the
             non-convex costs evaluated there), in the problem's units.
         merit: the merit function there (normalized cost plus ``mu`` times
@@ -45,7 +42,6 @@ class IterationRecord:
 
     iteration: int
     accepted: bool
-    restoring: bool
     cost: float
     merit: float
     predicted: float

@@ -156,8 +156,8 @@ class Settings:
     tol_defect: float = 1e-6
     tol_feasibility: float = 1e-6
     tol_virtual: float = 1e-7
-    w_vc: float = field(default=1e4, metadata=_COMPILED)
-    w_vb: float = field(default=1e4, metadata=_COMPILED)
+    w_vc: float = field(default=1e2, metadata=_COMPILED)
+    w_vb: float = field(default=1e2, metadata=_COMPILED)
     curvature: bool = field(default=True, metadata=_COMPILED)
     rk4_substeps: int = field(default=10, metadata=_COMPILED)
     sparse_jacobians: bool = field(default=True, metadata=_COMPILED)

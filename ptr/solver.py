@@ -41,22 +41,11 @@ from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import COMPILED_FIELDS, Settings
 from ptr.status import Status, SubproblemStatus
-from ptr.structure import used_columns
+from ptr.structure import varying_columns
 from ptr.subproblem import StructureError, Subproblem, SubproblemSolution, pack
 
 #: Below this magnitude the cost at the guess is taken as zero and the cost scale is 1.
 COST_SCALE_FLOOR = 1e-6
-
-#: Restoration ends once the largest scaled defect and violation are at most this.
-RESTORATION_TOLERANCE = 1e-3
-
-#: During restoration the penalties and the trust region weigh this many times the cost.
-RESTORATION_WEIGHT = 1e6
-
-#: Restoration also ends when its subproblem promises less than this fraction
-#: of the infeasibility (a local minimum of the linearized infeasibility).
-RESTORATION_PROGRESS = 1e-2
-
 
 def check_guess(problem: Problem, guess: Guess) -> Guess:
     """Validate a guess's shapes and values; return it as float arrays."""
@@ -107,9 +96,6 @@ class PTRState(NamedTuple):
         last_issue: the latest such failure, for the final message.
         stop: set when nothing can continue the solve (an infeasible convex
             part, a linearization outside its sampled structure).
-        restoring: the reference is far from dynamically feasible (a guess
-            that does not drive): the steps minimize the infeasibility alone
-            until it is below ``RESTORATION_TOLERANCE``.
     """
 
     ref: Guess
@@ -127,7 +113,6 @@ class PTRState(NamedTuple):
     failures: int
     last_issue: str
     stop: tuple[Status, str] | None = None
-    restoring: bool = False
 
 
 class _Trial(NamedTuple):
@@ -196,34 +181,28 @@ class Solver:
         return tuple(samples)
 
     def _compile_curvature(self, guess: Guess, constants: Mapping[str, Any], samples: tuple[Model, ...]):
-        """The compiled Hessian of the Lagrangian over the columns the
-        linearizations use, and the columns where its blocks are not zero
-        (at the samples, with random multipliers): the curvature rows'."""
+        """The compiled Hessian of the Lagrangian (:mod:`ptr.curvature`), and
+        the packed interval and node columns it differentiates: those in which
+        some linearization is not constant across the samples (a column every
+        function is affine in has no curvature)."""
         pb = self.problem
         if not self.settings.curvature:
             return None, None
         nz = pb.nx + 2 * pb.nu + 1 + pb.n_params
         nzn = pb.nx + pb.nu + pb.n_params
-        between = [m.interval_constraints[i].coeff for m in samples for i in range(len(pb.nonconvex_constraints))]
-        nodes = [m.constraints[i].coeff for m in samples for i in range(len(pb.nonconvex_constraints))]
-        nodes += [lin.coeff for m in samples for lin in m.costs]
-        interval_cols = used_columns([m.dyn_coeff for m in samples] + between, nz)
-        node_cols = used_columns(nodes, nzn) if (nodes and any(np.size(c) for c in nodes)) else np.zeros(0, int)
+        n_con = len(pb.nonconvex_constraints)
+        interval_blocks = [[m.dyn_coeff for m in samples]]
+        interval_blocks += [[m.interval_constraints[i].coeff for m in samples] for i in range(n_con)]
+        node_blocks = [[m.constraints[i].coeff for m in samples] for i in range(n_con)]
+        node_blocks += [[m.costs[j].coeff for m in samples] for j in range(len(pb.nonconvex_costs))]
+        interval_cols = varying_columns(interval_blocks, nz)
+        node_cols = varying_columns(node_blocks, nzn)
+        if not interval_cols.size and not node_cols.size:
+            return None, None
         hessian = make_lagrangian_hessian(pb, self.scaling, self.settings.rk4_substeps, interval_cols, node_cols)
-        rng = np.random.default_rng(20261213)
-        compiled = hessian.lower(*self._model_args(guess, constants), self._random_multipliers(rng)).compile()
-        # Which of those columns the Hessian blocks use: at the guess and at
-        # two random points of the scaled box, with random multipliers.
-        used_i, used_n = np.zeros(interval_cols.size, bool), np.zeros(node_cols.size, bool)
-        shapes = ((pb.N + 1, pb.nx), (pb.N + 1, pb.nu), (pb.N,), (pb.n_params,))
-        points = [guess] + [Guess(*self.scaling.from_scaled(*(rng.uniform(-1.0, 1.0, sh) for sh in shapes)))
-                            for _ in range(2)]
-        for point in points:
-            H = compiled(*self._model_args(point, constants), self._random_multipliers(rng))
-            used_i |= np.any(np.asarray(H.interval) != 0, axis=(0, 1)) if interval_cols.size else used_i
-            used_n |= np.any(np.asarray(H.node) != 0, axis=(0, 1)) if node_cols.size else used_n
-        self._hessian_positions = (np.flatnonzero(used_i), np.flatnonzero(used_n))
-        return compiled, (interval_cols[used_i], node_cols[used_n])
+        compiled = hessian.lower(*self._model_args(guess, constants),
+                                 self._random_multipliers(np.random.default_rng(0))).compile()
+        return compiled, (interval_cols, node_cols)
 
     def _random_multipliers(self, rng: np.random.Generator) -> Multipliers:
         pb = self.problem
@@ -314,8 +293,7 @@ class Solver:
         infeas = infeasibility(pb, model)
         return PTRState(ref=ref, ref_h=ref_h, model=model, cost=cost, infeas=infeas, extra={},
                         multipliers=None, w_tr=settings.trust_region.w_tr, cost_scale=scale, iteration=0,
-                        accepted=0, trusted=trusted, failures=0, last_issue="",
-                        restoring=not _restored(infeas))
+                        accepted=0, trusted=trusted, failures=0, last_issue="")
 
     def step(self, state: PTRState, constants: Mapping[str, np.ndarray],
              settings: Settings) -> tuple[PTRState, IterationRecord]:
@@ -327,12 +305,8 @@ class Solver:
             metric = dynamics_metric(self.problem, state.model.dyn_coeff)
         with timer("update"):
             try:
-                if state.restoring:  # the infeasibility alone, in units that make the cost negligible
-                    weights = {"w_tr": RESTORATION_WEIGHT * state.w_tr, "w_vc": RESTORATION_WEIGHT,
-                               "w_vb": RESTORATION_WEIGHT, "curvature": None}
-                else:
-                    weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,
-                               "w_vb": state.cost_scale * settings.w_vb, "curvature": curvature}
+                weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,
+                           "w_vb": state.cost_scale * settings.w_vb, "curvature": curvature}
                 sub.update(state.model, state.ref_h, constants, metric=metric, **weights)
             except StructureError as err:
                 return self._refuse(state, SubproblemStatus.FAILED, str(err), rule, timer,
@@ -344,16 +318,13 @@ class Solver:
                                 stop=Status.SUBPROBLEM_INFEASIBLE if sol.status is SubproblemStatus.INFEASIBLE
                                 else None)
         duals = sub.duals()
-        multipliers = sub.multipliers() if self._hessian is not None and not state.restoring else None
-        # Restoration judges steps on the infeasibility alone (a unit penalty, no cost).
-        mu = 1.0 if state.restoring else penalty_weight(duals)
-        cost_of = (lambda cost: 0.0) if state.restoring else (lambda cost: cost)
+        multipliers = sub.multipliers() if self._hessian is not None else None
+        mu = penalty_weight(duals)
         with timer("discretize"):
             trial = self._evaluate_trial(sol, constants)
-        phi_ref = merit(cost_of(state.cost), state.infeas, mu)
-        model_cost = 0.0 if state.restoring else sol.cost + sol.curvature
-        predicted = phi_ref - (model_cost + mu * (sol.vc_l1 + sol.vb_l1))
-        rho = _ratio(phi_ref, merit(cost_of(trial.cost), trial.infeas, mu), predicted, trial.problem)
+        phi_ref = merit(state.cost, state.infeas, mu)
+        predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
+        rho = _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
         corrected = False
         if state.trusted and rule.wants_correction(rho) and not trial.problem:
             with timer("solve"):
@@ -362,19 +333,19 @@ class Solver:
             if sol2.status.usable:
                 with timer("discretize"):
                     trial2 = self._evaluate_trial(sol2, constants)
-                rho2 = _ratio(phi_ref, merit(cost_of(trial2.cost), trial2.infeas, mu), predicted, trial2.problem)
+                rho2 = _ratio(phi_ref, merit(trial2.cost, trial2.infeas, mu), predicted, trial2.problem)
                 if rho2 > rho:
                     trial, rho, corrected = trial2, rho2, True
-                    multipliers = sub.multipliers() if self._hessian is not None and not state.restoring else None
+                    multipliers = sub.multipliers() if self._hessian is not None else None
         accepted, w_next = rule.judge(rho, state.w_tr)
         if not state.trusted and not trial.problem:
             # A guess off the convex constraints is no reference to judge a step
             # from: its step is taken, and predicts nothing.
             accepted, w_next, predicted, rho = True, state.w_tr, float("nan"), float("nan")
-        phi_trial = merit(cost_of(trial.cost), trial.infeas, mu)
-        units = 1.0 if state.restoring else state.cost_scale
+        phi_trial = merit(trial.cost, trial.infeas, mu)
+        units = state.cost_scale
         record = IterationRecord(
-            iteration=state.iteration + 1, accepted=accepted, restoring=state.restoring, cost=trial.cost,
+            iteration=state.iteration + 1, accepted=accepted, cost=trial.cost,
             merit=phi_trial / units, predicted=predicted / units, actual=(phi_ref - phi_trial) / units,
             rho=rho, mu=mu, defect=trial.infeas.defect_max, violation=trial.infeas.violation_max,
             vc=trial.sol.vc_max, vb=trial.sol.vb_max,
@@ -390,8 +361,6 @@ class Solver:
             ref=trial.point, ref_h=trial.point_h, model=trial.model, cost=trial.cost, infeas=trial.infeas,
             extra=trial.sol.extra, multipliers=multipliers, w_tr=w_next, cost_scale=state.cost_scale,
             iteration=state.iteration + 1, accepted=state.accepted + 1, trusted=True, failures=0, last_issue="",
-            restoring=(state.restoring and not _restored(trial.infeas)
-                       and predicted > RESTORATION_PROGRESS * merit(0.0, state.infeas, mu)),
         ), record
 
     def terminate(self, state: PTRState, record: IterationRecord, settings: Settings) -> tuple[Status, str] | None:
@@ -401,7 +370,7 @@ class Solver:
             return state.stop
         # The predicted decrease, scaled to the starting weight: a small step
         # that a stiffened trust region forced is not a stationary point.
-        optimal = (record.subproblem.usable and not record.restoring
+        optimal = (record.subproblem.usable
                    and record.predicted * max(1.0, record.w_tr / rule.w_tr) <= settings.tol_optimality
                    * max(1.0, abs(state.cost) / state.cost_scale))
         if optimal:
@@ -451,10 +420,7 @@ class Solver:
             return None
         H = self._hessian(*self._model_args(state.ref, constants)[:4], self._jax_constants(constants),
                           state.multipliers)
-        pos_i, pos_n = self._hessian_positions
-        blocks = {"intervals": np.asarray(H.interval)[:, pos_i[:, None], pos_i[None, :]],
-                  "nodes": np.asarray(H.node)[:, pos_n[:, None], pos_n[None, :]]}
-        return {tag: psd_factor(B) for tag, B in blocks.items()}
+        return {"intervals": psd_factor(H.interval), "nodes": psd_factor(H.node)}
 
     def _evaluate_trial(self, sol: SubproblemSolution, constants: Mapping[str, np.ndarray]) -> _Trial:
         """The nonlinear functions at a subproblem's solution."""
@@ -490,7 +456,7 @@ class Solver:
         stiffened, or the solve stopped with ``stop`` when nothing can help."""
         nan = float("nan")
         record = IterationRecord(
-            iteration=state.iteration + 1, accepted=False, restoring=state.restoring, cost=nan, merit=nan,
+            iteration=state.iteration + 1, accepted=False, cost=nan, merit=nan,
             predicted=nan, actual=nan, rho=nan, mu=nan, defect=nan, violation=nan, vc=nan, vb=nan, step=nan,
             w_tr=state.w_tr, corrected=False, subproblem=status, **timer.split(nan),
         )
@@ -508,11 +474,6 @@ def _ratio(phi_ref: float, phi_new: float, predicted: float, problem: str) -> fl
         return actual / predicted
     scale = max(abs(phi_ref), 1.0)
     return 1.0 if abs(actual) <= 1e-12 * scale and abs(predicted) <= 1e-12 * scale else -np.inf
-
-
-def _restored(infeas: Infeasibility) -> bool:
-    """Whether a reference is close enough to feasible to optimize from."""
-    return infeas.defect_max <= RESTORATION_TOLERANCE and infeas.violation_max <= RESTORATION_TOLERANCE
 
 
 def _feasible(infeas: Infeasibility | None, record: IterationRecord, settings: Settings) -> bool:

@@ -89,3 +89,20 @@ def used_columns(coeffs: Iterable[np.ndarray], width: int) -> np.ndarray:
 def dense_columns(name: str, labels: Sequence[str]) -> Columns:
     """Every column active (``Settings.sparse_jacobians`` off)."""
     return Columns(name, np.arange(len(labels)), len(labels), tuple(labels))
+
+
+def varying_columns(blocks: Iterable[Sequence[np.ndarray]], width: int) -> np.ndarray:
+    """Indices of the columns whose coefficients differ between the samples of
+    some block (``blocks``: per block of rows, its coefficients at each
+    sample): the columns some function is not affine in, where its Hessian
+    can be non-zero (:mod:`ptr.curvature`)."""
+    varying = np.zeros(width, bool)
+    for samples in blocks:
+        arrays = [np.asarray(c, float) for c in samples]
+        if not arrays or not arrays[0].size:
+            continue
+        stack = np.stack(arrays)  # [samples, R, width]
+        spread = np.max(stack, axis=0) - np.min(stack, axis=0)
+        size = np.maximum(np.max(np.abs(stack), axis=0), 1.0)
+        varying |= np.any((spread > 1e-12 * size) | ~np.isfinite(spread), axis=0)
+    return np.flatnonzero(varying)
