@@ -14,7 +14,12 @@ previous subproblem's duals), the Lagrangian of the non-convex part,
 
 has one Hessian block per interval, over the packed ``(x_k, u_k, u_{k+1},
 s_k, p)``, and one per node, over ``(x_k, u_k, p)``; only the columns some
-linearization can use (:mod:`ptr.structure`) are differentiated. Each block is
+linearization is not affine in (:func:`ptr.structure.varying_columns`) are
+differentiated. The dynamics' and the node functions' blocks are exact; a
+constraint imposed at points inside an interval contributes its Gauss-Newton
+part ``W^T (y . d2g/dw2) W``, ``W`` the sensitivities of the state and input
+at its points (the flow's own curvature weighted by the constraint's slope is
+left out: it would cost a second derivative of the flow per point). Each block is
 projected onto the positive semidefinite cone (negative eigenvalues set to
 zero) and factored, ``H_k+ = R_k^T R_k``, so that the subproblem adds
 ``0.5 ||R_k (z_hat_k - z_hat_ref_k)||^2``: convex, DPP, compiled once like the
@@ -46,6 +51,13 @@ from ptr.scaling import AffineScaling
 METRIC_FLOOR = 1e-3
 
 
+def curvature_substeps(rk4_substeps: int) -> int:
+    """RK4 steps per interval for the Hessian: a quarter of the dynamics' (at
+    least 2). The curvature only shapes the step; the linearization and the
+    defect that decide feasibility keep every substep."""
+    return max(2, rk4_substeps // 4)
+
+
 class Multipliers(NamedTuple):
     """Multipliers of the subproblem's linearized rows, in its objective's units.
 
@@ -71,6 +83,13 @@ class Curvature(NamedTuple):
     node: jax.Array
 
 
+def hess(fn: Callable[..., jax.Array]) -> Callable[..., jax.Array]:
+    """The Hessian of a scalar ``fn`` in its first argument, forward over
+    forward (through the RK4 loop it compiles about twice as fast as forward
+    over reverse, for a few more flops)."""
+    return jax.jacfwd(jax.jacfwd(fn))
+
+
 def make_lagrangian_hessian(
     problem: Problem,
     scaling: AffineScaling,
@@ -88,32 +107,65 @@ def make_lagrangian_hessian(
     Dn = jnp.concatenate([sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.p_scale)])
     ia, na = jnp.asarray(interval_columns), jnp.asarray(node_columns)
     cons = problem.nonconvex_constraints
-    points = sorted({con.between_nodes for con in cons if con.between_nodes > 0 and not con.per_interval})
+    # Constraints inside the intervals, grouped by their number of points (0:
+    # per interval) and their intervals: one integration to the points per group.
+    groups: dict[tuple, list[int]] = {}
+    for i, con in enumerate(cons):
+        idx = tuple(int(k) for k in problem.interval_indices(con))
+        if idx and (con.per_interval or con.between_nodes > 0):
+            groups.setdefault((0 if con.per_interval else con.between_nodes, idx), []).append(i)
     cost_masks = []
     for cost in problem.nonconvex_costs:
         mask = np.zeros(N + 1)
         mask[problem.node_indices(cost)] = 1.0
         cost_masks.append(jnp.asarray(mask))
 
-    def interval_lagrangian(za: jax.Array, z0: jax.Array, y_dyn: jax.Array, y_between: tuple,
-                            c: Mapping[str, Any]) -> jax.Array:
+    def dynamics_lagrangian(za: jax.Array, z0: jax.Array, y_dyn: jax.Array, c: Mapping[str, Any]) -> jax.Array:
         z = z0.at[ia].set(za)
         x_k, u_k, u_next = z[:nx], z[nx:nx + nu], z[nx + nu:nx + 2 * nu]
         s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1:]
-        total = jnp.sum(y_dyn * foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps) / sx)
-        interior = {M: foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps, M) for M in points}
-        for con, y in zip(cons, y_between, strict=True):
-            if con.per_interval:
-                g = jnp.atleast_1d(con.fn(x_k, u_k, u_next, s_k, p_, c))
-            elif con.between_nodes > 0:
-                M = con.between_nodes
-                taus = jnp.array([(i + 1) / (M + 1) for i in range(M)])
-                Um = u_k[None, :] + taus[:, None] * (u_next - u_k)[None, :]
-                g = jax.vmap(lambda x, u, fn=con.fn: jnp.atleast_1d(fn(x, u, p_, c)))(interior[M], Um).reshape(-1)
-            else:
-                continue
-            total = total + jnp.sum(y * g) / con.scale
-        return total
+        return jnp.sum(y_dyn * foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps) / sx)
+
+    def point_arguments(za: jax.Array, z0: jax.Array, M: int, c: Mapping[str, Any]) -> jax.Array:
+        """``[M, nx + nu]``: the state and the FOH input at the ``M`` points of an interval."""
+        z = z0.at[ia].set(za)
+        x_k, u_k, u_next = z[:nx], z[nx:nx + nu], z[nx + nu:nx + 2 * nu]
+        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1:]
+        states = foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps, M)
+        taus = jnp.array([(i + 1) / (M + 1) for i in range(M)])
+        return jnp.concatenate([states, u_k[None, :] + taus[:, None] * (u_next - u_k)[None, :]], axis=1)
+
+    def group_hessian(M: int, members: list[int], z: jax.Array, ys: tuple, c: Mapping[str, Any]) -> jax.Array:
+        """The block of a group of constraints on one interval: exact for
+        ``per_interval`` constraints (``M = 0``); Gauss-Newton through the flow
+        for those imposed at ``M`` points, ``W' (y . d2g/dw2) W`` with ``W``
+        the sensitivities of the state and input ``w`` at the points (the
+        flow's own curvature weighted by the constraints' slopes, and their
+        curvature in ``p``, are left out)."""
+        if M == 0:
+
+            def g(za):
+                zz = z.at[ia].set(za)
+                total = jnp.zeros(())
+                for i, y in zip(members, ys, strict=True):
+                    value = cons[i].fn(zz[:nx], zz[nx:nx + nu], zz[nx + nu:nx + 2 * nu], zz[nx + 2 * nu],
+                                       zz[nx + 2 * nu + 1:], c)
+                    total = total + jnp.sum(y * jnp.atleast_1d(value)) / cons[i].scale
+                return total
+
+            return hess(g)(z[ia])
+        p_ = z[nx + 2 * nu + 1:]
+        W = jax.jacfwd(point_arguments)(z[ia], z, M, c)  # [M, nx + nu, a]
+        w = point_arguments(z[ia], z, M, c)
+
+        def gw(wp, yps):
+            total = jnp.zeros(())
+            for i, yp in zip(members, yps, strict=True):
+                total = total + jnp.sum(yp * jnp.atleast_1d(cons[i].fn(wp[:nx], wp[nx:], p_, c))) / cons[i].scale
+            return total
+
+        Hw = jax.vmap(hess(gw))(w, tuple(y.reshape(M, -1) for y in ys))  # [M, nx + nu, nx + nu]
+        return jnp.einsum("pia,pij,pjb->ab", W, Hw, W)
 
     def node_lagrangian(za: jax.Array, z0: jax.Array, y_nodes: tuple, k: jax.Array,
                         c: Mapping[str, Any]) -> jax.Array:
@@ -131,16 +183,24 @@ def make_lagrangian_hessian(
         Z = jnp.concatenate([X[:-1], U[:-1], U[1:], s[:, None], jnp.broadcast_to(p, (N, p.shape[0]))], axis=1)
         Zn = jnp.concatenate([X, U, jnp.broadcast_to(p, (N + 1, p.shape[0]))], axis=1)
 
-        def h_interval(z, y_dyn, y_between):
-            H = jax.hessian(interval_lagrangian)(z[ia], z, y_dyn, y_between, c)
-            return H * Dz[ia][:, None] * Dz[ia][None, :]
+        def h_dynamics(z, y_dyn):
+            return hess(dynamics_lagrangian)(z[ia], z, y_dyn, c)
 
         def h_node(zn, y_nodes, k):
-            H = jax.hessian(node_lagrangian)(zn[na], zn, y_nodes, k, c)
+            H = hess(node_lagrangian)(zn[na], zn, y_nodes, k, c)
             return H * Dn[na][:, None] * Dn[na][None, :]
 
-        interval = (jax.vmap(h_interval)(Z, y.dynamics, tuple(y.between)) if ia.size
-                    else jnp.zeros((N, 0, 0)))
+        if ia.size:
+            interval = jax.vmap(h_dynamics)(Z, y.dynamics)
+            # Each group of constraints on the intervals where it is imposed only.
+            for (M, idx), members in groups.items():
+                rows = np.asarray(idx)
+                blocks = jax.vmap(lambda z, ys, M=M, members=members: group_hessian(M, members, z, ys, c))(
+                    Z[rows], tuple(y.between[i][rows] for i in members))
+                interval = interval.at[rows].add(blocks)
+            interval = interval * Dz[ia][None, :, None] * Dz[ia][None, None, :]
+        else:
+            interval = jnp.zeros((N, 0, 0))
         node = jax.vmap(h_node)(Zn, tuple(y.nodes), jnp.arange(N + 1)) if na.size else jnp.zeros((N + 1, 0, 0))
         return Curvature(interval, node)
 

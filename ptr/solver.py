@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ptr.curvature import Multipliers, dynamics_metric, make_lagrangian_hessian, psd_factor
+from ptr.curvature import Multipliers, curvature_substeps, dynamics_metric, make_lagrangian_hessian, psd_factor
 from ptr.linearize import Model, make_model
 from ptr.log import IterationLog
 from ptr.merit import Infeasibility, infeasibility, merit, penalty_weight
@@ -199,7 +199,8 @@ class Solver:
         node_cols = varying_columns(node_blocks, nzn)
         if not interval_cols.size and not node_cols.size:
             return None, None
-        hessian = make_lagrangian_hessian(pb, self.scaling, self.settings.rk4_substeps, interval_cols, node_cols)
+        hessian = make_lagrangian_hessian(pb, self.scaling, curvature_substeps(self.settings.rk4_substeps),
+                                          interval_cols, node_cols)
         compiled = hessian.lower(*self._model_args(guess, constants),
                                  self._random_multipliers(np.random.default_rng(0))).compile()
         return compiled, (interval_cols, node_cols)
