@@ -209,11 +209,14 @@ def make_lagrangian_hessian(
 
 def psd_factor(H: np.ndarray) -> np.ndarray:
     """Rows ``R[..., a, a]`` with ``R^T R`` the projection of the symmetric
-    blocks ``H[..., a, a]`` onto the positive semidefinite cone."""
+    blocks ``H[..., a, a]`` onto the positive semidefinite cone (zero for a
+    block with a non-finite entry)."""
     H = np.asarray(H, float)
     if H.shape[-1] == 0:
         return H
     H = 0.5 * (H + np.swapaxes(H, -1, -2))
+    finite = np.all(np.isfinite(H), axis=(-2, -1))
+    H = np.where(finite[..., None, None], H, 0.0)  # a non-finite block (a NaN multiplier) adds nothing
     w, V = np.linalg.eigh(H)
     return np.sqrt(np.maximum(w, 0.0))[..., :, None] * np.swapaxes(V, -1, -2)
 

@@ -35,6 +35,10 @@ class ConvexSolver(enum.Enum):
 _COMPILED = {"compiled": True}
 
 
+#: The least the rule scales the curvature term by.
+CURVATURE_WEIGHT_MIN = 1e-6
+
+
 @dataclass(frozen=True, kw_only=True)
 class TrustRegion:
     """The acceptance test and the trust-region rule of the PTR loop (SCvx's ratio test).
@@ -100,15 +104,26 @@ class TrustRegion:
                 f"TrustRegion.second_order_correction must be a bool, got {self.second_order_correction!r}"
             )
 
-    def judge(self, rho: float, w_tr: float) -> tuple[bool, float]:
-        """``(accepted, next weight)`` for a step of ratio ``rho`` taken with weight ``w_tr``."""
+    def judge(self, rho: float, w_tr: float, curvature: float = 1.0) -> tuple[bool, float, float]:
+        """``(accepted, next weight, next curvature weight)`` for a step of
+        ratio ``rho`` taken with trust-region weight ``w_tr`` and the curvature
+        term scaled by ``curvature`` (in ``(0, 1]``, :mod:`ptr.curvature`).
+
+        The curvature is a model term the rule trusts like the rest: once the
+        weight is at ``w_tr_min`` and steps still do better than ``grow``
+        predicts, the convexified curvature is what holds them back (it
+        overstates the curvature along some directions), and it is relaxed by
+        ``factor``; any step that is not accepted with ``rho >= shrink`` gives
+        it back in full."""
         if not rho >= self.accept:  # NaN included
-            return False, min(w_tr * self.factor**2, self.w_tr_max)
+            return False, min(w_tr * self.factor**2, self.w_tr_max), 1.0
         if rho < self.shrink:
-            return True, min(w_tr * self.factor, self.w_tr_max)
+            return True, min(w_tr * self.factor, self.w_tr_max), 1.0
         if rho >= self.grow:
-            return True, max(w_tr / self.factor, self.w_tr_min)
-        return True, w_tr
+            if w_tr > self.w_tr_min:
+                return True, max(w_tr / self.factor, self.w_tr_min), curvature
+            return True, w_tr, max(curvature / self.factor, CURVATURE_WEIGHT_MIN)
+        return True, w_tr, curvature
 
     def wants_correction(self, rho: float) -> bool:
         """Whether a step of ratio ``rho`` is worth a second-order correction."""
@@ -152,7 +167,7 @@ class Settings:
 
     max_iterations: int = 200
     trust_region: TrustRegion = field(default_factory=TrustRegion)
-    tol_optimality: float = 1e-6
+    tol_optimality: float = 1e-8
     tol_defect: float = 1e-6
     tol_feasibility: float = 1e-6
     tol_virtual: float = 1e-7

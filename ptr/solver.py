@@ -86,6 +86,7 @@ class PTRState(NamedTuple):
         multipliers: the subproblem's multipliers at the reference (``None``
             before the first accepted step: no curvature yet).
         w_tr: the trust-region weight the next subproblem uses.
+        curvature_weight: what the rule scales the curvature term by (``(0, 1]``).
         cost_scale: the normalization of the cost for this solve.
         iteration: iterations done; accepted: steps accepted.
         trusted: the reference satisfies the convex constraints (every
@@ -113,6 +114,7 @@ class PTRState(NamedTuple):
     failures: int
     last_issue: str
     stop: tuple[Status, str] | None = None
+    curvature_weight: float = 1.0
 
 
 class _Trial(NamedTuple):
@@ -271,13 +273,12 @@ class Solver:
         log.header()
         state = self.init(values, guess, settings)
         history: list[IterationRecord] = []
-        while True:
+        outcome = state.stop
+        while outcome is None:
             state, record = self.step(state, values, settings)
             history.append(record)
             log.row(record)
             outcome = self.terminate(state, record, settings)
-            if outcome is not None:
-                break
         result = self.postprocess(state, outcome, values, tuple(history), time.perf_counter() - t_start)
         log.footer(f"{result.status.label} after {result.iterations} iterations ({result.accepted} accepted) in "
                    f"{1e3 * result.timings['total']:.1f} ms: {result.message}")
@@ -292,9 +293,11 @@ class Solver:
         cost, trusted = self.subproblem.evaluate_at(ref_h, model)
         scale = abs(cost) if np.isfinite(cost) and abs(cost) >= COST_SCALE_FLOOR else 1.0
         infeas = infeasibility(pb, model)
+        issue = _nonfinite(pb, model, 0.0 if np.isnan(cost) and trusted is False else cost)
+        stop = None if not issue else (Status.NONFINITE, issue.replace("the step's point", "the initial guess"))
         return PTRState(ref=ref, ref_h=ref_h, model=model, cost=cost, infeas=infeas, extra={},
                         multipliers=None, w_tr=settings.trust_region.w_tr, cost_scale=scale, iteration=0,
-                        accepted=0, trusted=trusted, failures=0, last_issue="")
+                        accepted=0, trusted=trusted, failures=0, last_issue=issue, stop=stop)
 
     def step(self, state: PTRState, constants: Mapping[str, np.ndarray],
              settings: Settings) -> tuple[PTRState, IterationRecord]:
@@ -338,11 +341,12 @@ class Solver:
                 if rho2 > rho:
                     trial, rho, corrected = trial2, rho2, True
                     multipliers = sub.multipliers() if self._hessian is not None else None
-        accepted, w_next = rule.judge(rho, state.w_tr)
-        if not state.trusted and not trial.problem:
+        accepted, w_next, kappa = rule.judge(rho, state.w_tr, state.curvature_weight)
+        if not state.trusted:
             # A guess off the convex constraints is no reference to judge a step
-            # from: its step is taken, and predicts nothing.
-            accepted, w_next, predicted, rho = True, state.w_tr, float("nan"), float("nan")
+            # from: its step is taken (unless it is not finite), and predicts nothing.
+            accepted, w_next = (True, state.w_tr) if not trial.problem else (False, w_next)
+            predicted, rho = float("nan"), (float("nan") if not trial.problem else -np.inf)
         phi_trial = merit(trial.cost, trial.infeas, mu)
         units = state.cost_scale
         record = IterationRecord(
@@ -357,11 +361,12 @@ class Solver:
         if trial.problem:
             state = state._replace(failures=state.failures + 1, last_issue=trial.problem)
         if not accepted:
-            return state._replace(iteration=state.iteration + 1, w_tr=w_next), record
+            return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa), record
         return PTRState(
             ref=trial.point, ref_h=trial.point_h, model=trial.model, cost=trial.cost, infeas=trial.infeas,
             extra=trial.sol.extra, multipliers=multipliers, w_tr=w_next, cost_scale=state.cost_scale,
             iteration=state.iteration + 1, accepted=state.accepted + 1, trusted=True, failures=0, last_issue="",
+            curvature_weight=kappa,
         ), record
 
     def terminate(self, state: PTRState, record: IterationRecord, settings: Settings) -> tuple[Status, str] | None:
@@ -374,12 +379,16 @@ class Solver:
         optimal = (record.subproblem.usable
                    and record.predicted * max(1.0, record.w_tr / rule.w_tr) <= settings.tol_optimality
                    * max(1.0, abs(state.cost) / state.cost_scale))
-        if optimal:
+        if optimal and (record.accepted or state.trusted):
             here = state.infeas if not record.accepted else None
-            feasible = _feasible(here, record, settings)
-            if feasible:
+            if _feasible(here, record, settings):
                 return Status.CONVERGED, (f"{Status.CONVERGED.message} (predicted decrease "
                                           f"{record.predicted:.1e} of the normalized cost)")
+            if not record.accepted or record.vc > settings.tol_virtual or record.vb > settings.tol_virtual:
+                # Nothing left to gain, and the linearization cannot reach feasibility.
+                return Status.STALLED, (f"iteration {record.iteration}: {Status.STALLED.message} (defect "
+                                        f"{state.infeas.defect_max:.2e}, violation {state.infeas.violation_max:.2e}, "
+                                        f"virtual control {record.vc:.2e})")
         if not record.accepted and record.w_tr >= rule.w_tr_max:
             if state.last_issue.startswith("non-finite"):
                 return Status.NONFINITE, f"iteration {record.iteration}: {state.last_issue}"
@@ -421,7 +430,8 @@ class Solver:
             return None
         H = self._hessian(*self._model_args(state.ref, constants)[:4], self._jax_constants(constants),
                           state.multipliers)
-        return {"intervals": psd_factor(H.interval), "nodes": psd_factor(H.node)}
+        root = np.sqrt(state.curvature_weight)
+        return {"intervals": root * psd_factor(H.interval), "nodes": root * psd_factor(H.node)}
 
     def _evaluate_trial(self, sol: SubproblemSolution, constants: Mapping[str, np.ndarray]) -> _Trial:
         """The nonlinear functions at a subproblem's solution."""
@@ -463,7 +473,8 @@ class Solver:
         )
         halt = None if stop is None else (stop, f"iteration {record.iteration}: {stop.message} ({message})")
         return state._replace(iteration=state.iteration + 1, w_tr=rule.judge(-np.inf, state.w_tr)[1],
-                              failures=state.failures + 1, last_issue=message, stop=halt), record
+                              curvature_weight=1.0, failures=state.failures + 1, last_issue=message,
+                              stop=halt), record
 
 
 def _ratio(phi_ref: float, phi_new: float, predicted: float, problem: str) -> float:

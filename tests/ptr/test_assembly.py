@@ -51,13 +51,13 @@ def test_direct_rows_solve_the_same_subproblems_as_cvxpy(make) -> None:
     """Three PTR iterations, each path from the same guess: the iterates agree
     to the interior-point tolerance, iteration by iteration."""
     problem = make()
-    settings = ptr.Settings(max_iterations=3, tol_cost=0.0, tol_step=0.0, verbose=False)
+    settings = ptr.Settings(max_iterations=3, tol_optimality=0.0, verbose=False)
     direct = ptr.Solver(problem, settings)
     through_cvxpy = ptr.Solver(problem, dataclasses.replace(settings, direct_rows=False))
     assert direct.subproblem.direct and not through_cvxpy.subproblem.direct
     # The rows that change every iteration are not CVXPY parameters any more.
     names = {p.name() for p in direct.subproblem.cvx.parameters()}
-    assert not any(n.startswith(("dyn_", "G_", "g0_")) for n in names)
+    assert not any(n.startswith(("dyn_", "G_", "g0_", "R_", "r0_")) for n in names)
     assert direct.subproblem.parameter_entries == through_cvxpy.subproblem.parameter_entries
     a, b = direct.solve(), through_cvxpy.solve()
     assert len(a.history) == len(b.history) == 3
@@ -73,7 +73,7 @@ def test_direct_rows_solve_the_same_subproblems_as_cvxpy(make) -> None:
 
 def test_direct_rows_converge_to_the_same_plan() -> None:
     problem = unicycle_obstacles.make()
-    settings = ptr.Settings(max_iterations=200, verbose=False)
+    settings = ptr.Settings(verbose=False)
     a = ptr.Solver(problem, settings).solve()
     b = ptr.Solver(problem, dataclasses.replace(settings, direct_rows=False)).solve()
     assert a.converged and b.converged
@@ -103,8 +103,8 @@ def test_a_backend_error_is_a_failed_subproblem_not_an_exception(monkeypatch) ->
     solver = ptr.Solver(unicycle_obstacles.make(), ptr.Settings(max_iterations=2, verbose=False))
     sub = solver.subproblem
     guess = solver.problem.guess({})
-    Xh, Uh, sh, ph = solver._to_scaled(guess.X, guess.U, guess.s, guess.p)
-    sub.update(solver.model(guess), Xh, Uh, sh, ph, {}, 1.0)
+    ref_h = solver.scaling.to_scaled(guess.X, guess.U, guess.s, guess.p)
+    sub.update(solver.model(guess), ref_h, {}, w_tr=1.0, w_vc=1e2, w_vb=1e2)
     assert sub.solve().status is SubproblemStatus.OPTIMAL
     # Non-finite data: Clarabel gives up, and the status says so.
     sub.dyn_offset.value = np.full(sub.dyn_offset.shape, np.nan)

@@ -33,10 +33,10 @@ def test_every_registered_name_builds_a_problem() -> None:
 
 
 def test_recommended_settings_round_trip() -> None:
-    factory = ptr.register("tuned_for_test", settings={"w_tr": 0.5})(lambda: None)
+    factory = ptr.register("tuned_for_test", settings={"max_iterations": 50})(lambda: None)
     try:
-        assert registry.recommended_settings("tuned_for_test") == {"w_tr": 0.5}
-        assert ptr.Settings(**registry.recommended_settings("tuned_for_test")).w_tr == 0.5
+        assert registry.recommended_settings("tuned_for_test") == {"max_iterations": 50}
+        assert ptr.Settings(**registry.recommended_settings("tuned_for_test")).max_iterations == 50
     finally:
         registry._factories.pop("tuned_for_test")
         registry._settings.pop("tuned_for_test")

@@ -12,8 +12,12 @@ import ptr
     ("field", "value", "pattern"),
     [
         ("max_iterations", 0, r"Settings.max_iterations must be an int >= 1, got 0"),
-        ("w_tr", -1.0, r"Settings.w_tr must be a float > 0, got -1.0"),
-        ("tol_step", -1e-3, r"Settings.tol_step must be a float >= 0"),
+        ("w_vc", -1.0, r"Settings.w_vc must be a float > 0, got -1.0"),
+        ("tol_optimality", -1e-3, r"Settings.tol_optimality must be a float >= 0"),
+        ("tol_virtual", float("nan"), r"Settings.tol_virtual must be a float >= 0"),
+        ("trust_region", 1.0, r"Settings.trust_region must be a ptr.TrustRegion"),
+        ("curvature", "yes", r"Settings.curvature must be a bool"),
+        ("solver_options", [1], r"Settings.solver_options must be a mapping"),
         ("rk4_substeps", 2.5, r"Settings.rk4_substeps must be an int >= 1, got 2.5"),
         ("solver", "CLARABEL", r"Settings.solver must be a ConvexSolver"),
         ("verbose", 1, r"Settings.verbose must be a bool"),
@@ -27,7 +31,9 @@ def test_settings_reject_bad_values(field: str, value: object, pattern: str) -> 
 def test_settings_are_frozen() -> None:
     settings = ptr.Settings()
     with pytest.raises(AttributeError):
-        settings.w_tr = 3.0  # type: ignore[misc]
+        settings.w_vc = 3.0  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        settings.trust_region.w_tr = 3.0  # type: ignore[misc]
 
 
 def _problem(**kw: object) -> ptr.Problem:

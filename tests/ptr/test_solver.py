@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 
 import cvxpy as cp
@@ -21,12 +22,12 @@ def counting_problem(counter: dict[str, int]) -> ptr.Problem:
         return jnp.array([x[1], u[0]])
 
     base = min_time_double_integrator.make(1.0, 1.0, N=20)
-    return ptr.Problem(**{**base.__dict__, "dynamics": dynamics})
+    return dataclasses.replace(base, dynamics=dynamics)
 
 
 def test_compile_once_solve_many() -> None:
     counter = {"traces": 0}
-    solver = ptr.Solver(counting_problem(counter), ptr.Settings(w_tr=0.01, verbose=False))
+    solver = ptr.Solver(counting_problem(counter), ptr.Settings(verbose=False))
     traced_at_build = counter["traces"]
     assert traced_at_build > 0
     cvx_problem = solver.subproblem.cvx
@@ -73,7 +74,7 @@ def test_runtime_constants_change_without_recompiling() -> None:
 
 def test_infeasible_subproblem_is_a_status_not_an_exception() -> None:
     base = min_energy_double_integrator.make()
-    problem = ptr.Problem(**{**base.__dict__, "convex_constraints": lambda v: [v.X[5, 0] >= 2, v.X[5, 0] <= 1]})
+    problem = dataclasses.replace(base, convex_constraints=lambda v: [v.X[5, 0] >= 2, v.X[5, 0] <= 1])
     result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
     assert result.status is ptr.Status.SUBPROBLEM_INFEASIBLE
     assert "infeasible" in result.message
@@ -95,12 +96,13 @@ def test_other_backends_reach_the_same_optimum(backend: ptr.ConvexSolver) -> Non
 def test_iteration_log_and_history() -> None:
     stream = io.StringIO()
     problem = min_time_double_integrator.make(1.0, 0.0, N=20)
-    result = ptr.Solver(problem, ptr.Settings(w_tr=0.01)).solve(stream=stream)
+    result = ptr.Solver(problem, ptr.Settings()).solve(stream=stream)
     text = stream.getvalue().splitlines()
     assert text[0].startswith("PTR: min_time_double_integrator")
-    for column in ("iter", "cost", "defect", "vc", "tr", "step", "subproblem", "ms"):
-        assert column in text[1].split()
-    assert len(text) == 3 + result.iterations + 1
+    assert "rho = actual / predicted" in text[1]
+    for column in ("iter", "cost", "defect", "vc", "predicted", "rho", "step", "w_tr", "subproblem", "ms"):
+        assert column in text[2].split()
+    assert len(text) == 4 + result.iterations + 1
     assert text[-1].startswith("converged")
     assert len(result.history) == result.iterations
     assert result.trace("defect").shape == (result.iterations,)
@@ -110,7 +112,7 @@ def test_iteration_log_and_history() -> None:
     assert tm["update"] == pytest.approx(sum(r.t_update for r in result.history))
     assert result.timings["solve"] >= result.timings["solver"] > 0
     quiet = io.StringIO()
-    ptr.Solver(problem, ptr.Settings(w_tr=0.01, verbose=False)).solve(stream=quiet)
+    ptr.Solver(problem, ptr.Settings(verbose=False)).solve(stream=quiet)
     assert quiet.getvalue() == ""
 
 
@@ -124,9 +126,9 @@ def test_guess_with_wrong_shape_is_named() -> None:
 
 def test_non_dpp_plugin_is_refused() -> None:
     base = min_energy_double_integrator.make()
-    problem = ptr.Problem(
-        **{**base.__dict__, "constants": {"a": np.array(1.0), "b": np.array(1.0)},
-           "convex_constraints": lambda v: [v.X[3, 0] <= v.c["a"] * v.c["b"] * v.X[4, 0]]}
+    problem = dataclasses.replace(
+        base, constants={"a": np.array(1.0), "b": np.array(1.0)},
+        convex_constraints=lambda v: [v.X[3, 0] <= v.c["a"] * v.c["b"] * v.X[4, 0]],
     )
     with pytest.raises(ValueError, match="not DPP"):
         ptr.Solver(problem, ptr.Settings(verbose=False))
@@ -175,9 +177,9 @@ def test_nonconvex_cost_and_equality_constraint() -> None:
         ),
         nonconvex_costs=(ptr.NonconvexCost(name="cosine", fn=lambda x, u, p, c: -jnp.cos(p[0] - 1.5), nodes=[0]),),
     )
-    # The trust region must outweigh the curvature the linearized cost neglects
-    # (about 1 * p_scale^2 = 4 here), or the steps bounce between the bounds.
-    result = ptr.Solver(problem, ptr.Settings(w_tr=5.0, max_iterations=200, verbose=False)).solve()
+    # The curvature of the Lagrangian (the cosine's, and the equality's through
+    # its multiplier) keeps the steps from bouncing between the bounds.
+    result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
     assert result.converged, result.message
     assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
     assert result.violation <= 1e-6
@@ -199,51 +201,86 @@ def test_extra_convex_variables_are_returned() -> None:
         convex_constraints=lambda v: [v.extra["gamma"] >= cp.square(v.X[N, 0] - 3.0)],
         convex_cost=lambda v: v.extra["gamma"],
     )
-    result = ptr.Solver(problem, ptr.Settings(w_tr=0.1, verbose=False)).solve()
+    result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
     assert result.converged, result.message
     assert float(result.extra["gamma"]) == pytest.approx(1.0, abs=1e-5)
     assert result.X[-1, 0] == pytest.approx(2.0, abs=1e-6)
 
 
-def _failing_first(solver: ptr.Solver, failures: int) -> list[float]:
-    """Make the backend fail numerically on the first ``failures`` calls;
-    return the trust-region weights each call saw."""
+def _failing_first(solver: ptr.Solver, failures: int) -> None:
+    """Make the backend fail numerically on the first ``failures`` calls."""
     from ptr.subproblem import SubproblemSolution
 
     real = solver.subproblem.solve
-    seen: list[float] = []
+    calls = []
 
     def solve():
-        seen.append(float(solver.subproblem.sqrt_w_tr.value) ** 2)
-        if len(seen) <= failures:
+        calls.append(1)
+        if len(calls) <= failures:
             return SubproblemSolution(ptr.SubproblemStatus.FAILED, None, None, None, None, {}, *([float("nan")] * 6),
                                       message="injected failure")
         return real()
 
     solver.subproblem.solve = solve
-    return seen
 
 
-def test_numerical_failure_is_retried_with_a_stiffer_trust_region() -> None:
+def test_numerical_failure_is_refused_and_retried_with_a_stiffer_trust_region() -> None:
     from problems.min_energy_double_integrator import make
 
-    solver = ptr.Solver(make(), ptr.Settings(verbose=False, w_tr=1e-2))
-    seen = _failing_first(solver, failures=2)
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False))
+    _failing_first(solver, failures=2)
     result = solver.solve()
     assert result.converged
     assert [r.subproblem for r in result.history[:2]] == [ptr.SubproblemStatus.FAILED] * 2
-    assert seen[:3] == pytest.approx([1e-2, 4e-2, 1.6e-1])  # tr_factor**2 per retry
+    assert not result.history[0].accepted and not result.history[1].accepted
+    w0 = solver.settings.trust_region.w_tr
+    assert [r.w_tr for r in result.history[:3]] == pytest.approx([w0, 4 * w0, 16 * w0])  # factor**2 per refusal
     assert result.cost == pytest.approx(12.0, rel=1e-6)
 
 
 def test_repeated_numerical_failure_stops_with_its_status() -> None:
     from problems.min_energy_double_integrator import make
 
-    solver = ptr.Solver(make(), ptr.Settings(verbose=False, subproblem_retries=1))
-    _failing_first(solver, failures=5)
+    rule = ptr.TrustRegion(w_tr=1e-2, w_tr_max=1.0)
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False, trust_region=rule))
+    _failing_first(solver, failures=100)
     result = solver.solve()
-    assert result.status is ptr.Status.SUBPROBLEM_FAILED and result.iterations == 2
+    assert result.status is ptr.Status.SUBPROBLEM_FAILED
+    assert [r.w_tr for r in result.history] == pytest.approx([1e-2, 4e-2, 0.16, 0.64, 1.0])
     assert "injected failure" in result.message
+
+
+def _trap(N: int = 8, guess_x: float = 0.0) -> ptr.Problem:
+    """x' = u, except that the dynamics are NaN past x = 0.5, and x(1) = 1 is required."""
+    import jax.numpy as jnp
+
+    return ptr.Problem(
+        name="trap", nx=1, nu=1, N=N, dynamics=lambda x, u, p, c: u + jnp.where(x > 0.5, jnp.nan, 0.0),
+        guess=lambda c: ptr.Guess(X=np.full((N + 1, 1), guess_x), U=np.zeros((N + 1, 1)), s=np.full(N, 1.0 / N),
+                                  p=np.zeros(0)),
+        time_mode=ptr.TimeMode.FIXED, final_time=1.0, u_bounds=(np.array([-5.0]), np.array([5.0])),
+        initial_state=np.array([0.0]), final_state=np.array([1.0]),
+        convex_cost=lambda v: cp.sum_squares(v.U),
+    )
+
+
+def test_a_function_that_turns_nan_is_named_and_the_last_finite_reference_kept() -> None:
+    """Every step that meets x(1) = 1 crosses the NaN: each such step is
+    refused (rho = -inf) with a stiffer trust region, and the solve ends
+    NONFINITE naming the dynamics, returning the last finite reference."""
+    problem = _trap()
+    result = ptr.Solver(problem, ptr.Settings(verbose=False, trust_region=ptr.TrustRegion(w_tr_max=1e2))).solve()
+    assert result.status is ptr.Status.NONFINITE, result.message
+    assert "non-finite dynamics" in result.message and "'trap'" in result.message
+    nan_steps = [r for r in result.history if not np.isfinite(r.defect)]
+    assert nan_steps and all(r.rho == -np.inf and not r.accepted for r in nan_steps)
+    assert np.all(np.isfinite(result.X)) and np.isfinite(result.defect) and np.all(result.X[:-1] <= 0.5)
+
+
+def test_a_guess_where_a_function_is_nan_stops_before_iterating() -> None:
+    result = ptr.Solver(_trap(), ptr.Settings(verbose=False)).solve(guess=_trap(guess_x=0.8).guess({}))
+    assert result.status is ptr.Status.NONFINITE and result.iterations == 0
+    assert "initial guess" in result.message and "dynamics" in result.message
 
 
 def test_repeated_solves_of_one_solver_give_the_same_answer() -> None:
@@ -252,7 +289,7 @@ def test_repeated_solves_of_one_solver_give_the_same_answer() -> None:
     by 2e-9, and on harder problems it lands in another local optimum)."""
     from problems.unicycle_obstacles import make
 
-    solver = ptr.Solver(make(), ptr.Settings(verbose=False, max_iterations=200))
+    solver = ptr.Solver(make(), ptr.Settings(verbose=False))
     first, second = solver.solve(), solver.solve()
     assert first.iterations == second.iterations
     np.testing.assert_array_equal(first.X, second.X)

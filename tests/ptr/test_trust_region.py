@@ -1,153 +1,156 @@
-"""The trust-region weight adaptation (``Settings.adapt_w_tr``)."""
+"""The acceptance test and the trust-region rule (``ptr.TrustRegion``), and what they guarantee in a solve."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 import ptr
-from ptr.solver import _adapt_weight
+from problems import min_time_double_integrator
 
-SETTINGS = ptr.Settings(w_tr=1.0, w_tr_min=0.25, w_tr_max=4.0, tr_factor=2.0, tr_cosine=0.5)
-# crawl: cosine > 0.8 and length ratio > 0.8 (the defaults)
+RULE = ptr.TrustRegion(w_tr=1.0, accept=0.1, shrink=0.25, grow=0.75, factor=2.0, w_tr_min=0.25, w_tr_max=8.0)
 
 
 @pytest.mark.parametrize(
-    ("step", "last", "w_in", "w_out"),
+    ("rho", "w_in", "accepted", "w_out"),
     [
-        ([1.0, 0.0], None, 1.0, 1.0),  # first step: nothing to compare with
-        ([-1.0, 0.1], [1.0, 0.0], 1.0, 2.0),  # reversal: oscillation, stiffen
-        ([1.0, 0.1], [1.0, 0.0], 1.0, 0.5),  # continuation at the same length: crawl, relax
-        ([0.5, 0.05], [1.0, 0.0], 1.0, 1.0),  # continuation, halving: healthy convergence, keep
-        ([0.0, 1.0], [1.0, 0.0], 1.0, 1.0),  # orthogonal: keep
-        ([-1.0, 0.0], [1.0, 0.0], 4.0, 4.0),  # clamped above
-        ([1.0, 0.0], [1.0, 0.0], 0.25, 0.25),  # clamped below
-        ([0.0, 0.0], [1.0, 0.0], 1.0, 1.0),  # zero step
+        (-1.0, 1.0, False, 4.0),  # the model lied: refuse, stiffen by factor**2
+        (float("nan"), 1.0, False, 4.0),  # a NaN ratio is a refusal, never an acceptance
+        (0.05, 1.0, False, 4.0),  # below accept
+        (0.1, 1.0, True, 2.0),  # accepted, but poor: stiffen
+        (0.5, 1.0, True, 1.0),  # keep
+        (0.9, 1.0, True, 0.5),  # the model was accurate: relax
+        (2.0, 1.0, True, 0.5),  # better than predicted: relax
+        (0.9, 0.25, True, 0.25),  # clamped below
+        (-1.0, 4.0, False, 8.0),  # clamped above
     ],
 )
-def test_adapt_weight_rule(step, last, w_in, w_out) -> None:
-    last = None if last is None else np.asarray(last)
-    assert _adapt_weight(w_in, np.asarray(step), last, 0.0, SETTINGS) == w_out
+def test_judge_buckets(rho: float, w_in: float, accepted: bool, w_out: float) -> None:
+    assert RULE.judge(rho, w_in)[:2] == (accepted, w_out)
 
 
-def test_inaccurate_linearization_stiffens_and_blocks_relaxing() -> None:
-    step, last = np.array([1.0, 0.1]), np.array([1.0, 0.0])
-    assert _adapt_weight(1.0, step, last, 0.2, SETTINGS) == 2.0  # error above tr_model_error = 0.1
-    assert _adapt_weight(1.0, step, last, 0.05, SETTINGS) == 1.0  # accurate, but not enough to relax
-    assert _adapt_weight(1.0, step, None, 0.2, SETTINGS) == 2.0  # even on the first step
+def test_curvature_is_relaxed_only_at_the_least_weight_and_restored_by_a_poor_step() -> None:
+    assert RULE.judge(0.9, 1.0, 1.0)[2] == 1.0  # the weight relaxes first
+    assert RULE.judge(0.9, 0.25, 1.0)[2] == 0.5  # at w_tr_min: the curvature does
+    assert RULE.judge(0.5, 0.25, 0.5)[2] == 0.5  # kept
+    assert RULE.judge(0.2, 0.25, 0.5)[2] == 1.0  # poor: back in full
+    assert RULE.judge(-1.0, 0.25, 0.5)[2] == 1.0
 
 
-def test_fixed_weight_that_oscillates_is_rescued_by_adaptation() -> None:
-    """Plain PTR with w_tr = 0.01 oscillates on the brachistochrone and never
-    converges; the same start with adaptation converges to the cycloid."""
-    problem = ptr.get("brachistochrone")()
-    fixed = ptr.Solver(problem, ptr.Settings(w_tr=0.01, adapt_w_tr=False, verbose=False)).solve()
-    assert fixed.status is ptr.Status.MAX_ITERATIONS
-    adaptive = ptr.Solver(problem, ptr.Settings(w_tr=0.01, verbose=False)).solve()
-    assert adaptive.converged
-    assert adaptive.tf == pytest.approx(1.801603, rel=1e-4)
-    weights = adaptive.trace("w_tr")
-    assert weights.max() > 0.01  # it did stiffen somewhere
+def test_second_order_correction_is_tried_below_grow_only() -> None:
+    assert RULE.wants_correction(0.5) and RULE.wants_correction(float("nan"))
+    assert not RULE.wants_correction(0.75)
+    assert not dataclasses.replace(RULE, second_order_correction=False).wants_correction(0.0)
 
 
-@pytest.mark.parametrize("w_tr", [1e-3, 1.0, 10.0])
-def test_converges_from_starting_weights_over_four_decades(w_tr: float) -> None:
-    problem = ptr.get("min_time_double_integrator")(x0=1.0, v0=1.0)
-    result = ptr.Solver(problem, ptr.Settings(w_tr=w_tr, verbose=False)).solve()
+@pytest.mark.parametrize(
+    ("kw", "pattern"),
+    [
+        ({"w_tr": 0.0}, r"TrustRegion.w_tr must be a float > 0, got 0.0"),
+        ({"factor": 1.0}, r"TrustRegion.factor must be > 1"),
+        ({"w_tr": 1e-9}, r"TrustRegion.w_tr must lie in \[w_tr_min, w_tr_max\]"),
+        ({"accept": 0.5, "shrink": 0.25}, r"0 <= accept < shrink < grow < 1"),
+        ({"grow": 1.5}, r"0 <= accept < shrink < grow < 1"),
+        ({"second_order_correction": 1}, r"second_order_correction must be a bool"),
+    ],
+)
+def test_trust_region_rejects_bad_values(kw: dict, pattern: str) -> None:
+    with pytest.raises(ValueError, match=pattern):
+        ptr.TrustRegion(**kw)
+
+
+def test_every_accepted_step_decreases_the_true_merit_and_refusals_keep_the_reference() -> None:
+    """On the unicycle around obstacles: each accepted step (after the first,
+    which leaves a guess off the convex constraints) lowered the nonlinear merit
+    function; each refused one had rho below the threshold, and the next
+    iteration's subproblem was solved about the same reference with a stiffer
+    weight."""
+    problem = ptr.get("unicycle_obstacles")()
+    solver = ptr.Solver(problem, ptr.Settings(verbose=False))
+    result = solver.solve()
+    assert result.converged, result.message
+    rule = solver.settings.trust_region
+    for before, after in zip(result.history, result.history[1:], strict=False):
+        if before.accepted and np.isfinite(before.rho):
+            assert before.actual > 0 and before.rho >= rule.accept
+        if not before.accepted:
+            assert not before.rho >= rule.accept
+            assert after.w_tr == pytest.approx(min(before.w_tr * rule.factor**2, rule.w_tr_max))
+    assert result.accepted == sum(r.accepted for r in result.history)
+
+
+@pytest.mark.parametrize("w_tr", [1e-4, 1e-2, 1.0, 100.0])
+def test_converges_from_starting_weights_over_six_decades(w_tr: float) -> None:
+    problem = min_time_double_integrator.make(x0=1.0, v0=1.0)
+    settings = ptr.Settings(trust_region=ptr.TrustRegion(w_tr=w_tr), verbose=False)
+    result = ptr.Solver(problem, settings).solve()
     assert result.converged, result.message
     assert result.tf == pytest.approx(3.449490, rel=0.01)
 
 
-def test_input_weights_follow_the_intervals_each_input_acts_over() -> None:
-    from ptr.solver import input_weights
-
-    np.testing.assert_allclose(input_weights(np.array([1.0, 3.0])), [0.5, 1.0, 1.5])
-    np.testing.assert_allclose(input_weights(np.full(5, 7.0)), np.ones(6))
-    # Clipped to [0.25, 4]: inputs next to very short or very long intervals.
-    s = np.array([0.01, 1.0, 100.0, 1.0, 1.0])
-    long = 50.5 / s.mean()
-    np.testing.assert_allclose(input_weights(s), [0.25, 0.25, long, long, 0.25, 0.25])
-    assert input_weights(np.array([1.0, 1.0, 1.0, 1.0, 1000.0]))[-1] == 4.0
-
-
-def test_interval_weighted_input_trust_region_reaches_the_same_optimum() -> None:
-    """Minimum-time double integrator on a per-interval mesh, with and without
-    ``tr_inputs_by_interval``: both reach the bang-bang optimum t_f = 2."""
-    from problems.min_time_double_integrator import make
-
-    problem = make(N=30, time_mode=ptr.TimeMode.FREE_PER_INTERVAL)
-    plain = ptr.Solver(problem, ptr.Settings(verbose=False, max_iterations=200)).solve()
-    weighted = ptr.Solver(
-        problem, ptr.Settings(verbose=False, max_iterations=200, tr_inputs_by_interval=True)
-    ).solve()
-    assert plain.converged and weighted.converged, (plain.message, weighted.message)
-    assert plain.tf == pytest.approx(2.0, rel=2e-3)
-    assert weighted.tf == pytest.approx(2.0, rel=2e-3)
+def test_the_rule_adapts_the_weight_in_both_directions() -> None:
+    """From a stiff start the weight relaxes on accurate steps; it is never outside its range."""
+    problem = ptr.get("brachistochrone")()
+    rule = ptr.TrustRegion(w_tr=10.0)
+    result = ptr.Solver(problem, ptr.Settings(trust_region=rule, verbose=False)).solve()
+    assert result.converged, result.message
+    weights = result.trace("w_tr")
+    assert weights.min() < 10.0
+    assert np.all((weights >= rule.w_tr_min) & (weights <= rule.w_tr_max))
+    assert result.tf == pytest.approx(1.801603, rel=1e-5)
 
 
-def test_tr_inputs_by_interval_must_be_a_bool() -> None:
-    with pytest.raises(ValueError, match="tr_inputs_by_interval"):
-        ptr.Settings(tr_inputs_by_interval=1)
+def test_second_order_correction_changes_steps_not_the_answer() -> None:
+    problem = ptr.get("brachistochrone")()
+    with_soc = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
+    plain = ptr.Solver(problem, ptr.Settings(trust_region=ptr.TrustRegion(second_order_correction=False),
+                                             verbose=False)).solve()
+    assert with_soc.converged and plain.converged
+    assert any(r.corrected for r in with_soc.history)
+    assert not any(r.corrected for r in plain.history)
+    assert with_soc.tf == pytest.approx(plain.tf, rel=1e-6)
 
 
-def _goal_inside_an_obstacle() -> ptr.Problem:
-    """The unicycle whose fixed goal lies inside a keep-out: no feasible
-    trajectory, so the violation at the last node can never vanish."""
-    import dataclasses
+def test_curvature_changes_steps_not_the_answer() -> None:
+    """Without the curvature term (first-order PTR) the unicycle needs more
+    iterations to the same optimum."""
+    problem = ptr.get("unicycle_obstacles")()
+    second = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
+    first = ptr.Solver(problem, ptr.Settings(curvature=False, verbose=False)).solve()
+    assert second.converged and first.converged, (second.message, first.message)
+    assert second.cost == pytest.approx(first.cost, rel=1e-6)
+    assert second.iterations < first.iterations
 
-    from problems import unicycle_obstacles
 
-    base = unicycle_obstacles.make()
-    trap = ptr.NonconvexConstraint(
-        name="around_goal", fn=unicycle_obstacles.keep_out((10.0, 0.0), 0.5), scale=0.25
+def test_solve_takes_another_rule_but_not_compiled_settings() -> None:
+    problem = min_time_double_integrator.make(1.0, 0.0, N=20)
+    solver = ptr.Solver(problem, ptr.Settings(verbose=False))
+    other = solver.solve(settings=dataclasses.replace(solver.settings, trust_region=ptr.TrustRegion(w_tr=1.0)))
+    assert other.converged
+    assert other.history[0].w_tr == 1.0
+    with pytest.raises(ValueError, match=r"w_vc = 1\.0 differs from the 100\.0 the solver was compiled with"):
+        solver.solve(settings=dataclasses.replace(solver.settings, w_vc=1.0))
+    assert "curvature" in ptr.settings.COMPILED_FIELDS and "trust_region" not in ptr.settings.COMPILED_FIELDS
+
+
+def test_a_refused_step_at_the_largest_weight_stops_as_stalled() -> None:
+    """An equality no input can meet (x(1)^2 = -1): the infeasibility cannot
+    fall, and the solve stops as STALLED rather than running to max_iterations."""
+    import cvxpy as cp
+
+    N, T = 6, 1.0
+    problem = ptr.Problem(
+        name="impossible", nx=1, nu=1, N=N, dynamics=lambda x, u, p, c: u,
+        guess=lambda c: ptr.Guess(X=np.zeros((N + 1, 1)), U=np.zeros((N + 1, 1)), s=np.full(N, T / N),
+                                  p=np.zeros(0)),
+        time_mode=ptr.TimeMode.FIXED, final_time=T, u_bounds=(np.array([-1.0]), np.array([1.0])),
+        initial_state=np.array([0.5]), convex_cost=lambda v: cp.sum_squares(v.U),
+        nonconvex_constraints=(ptr.NonconvexConstraint(name="impossible", fn=lambda x, u, p, c: x[0] ** 2 + 1.0,
+                                                       nodes=[-1], kind=ptr.ConstraintKind.EQUALITY),),
     )
-    return dataclasses.replace(base, nonconvex_constraints=(*base.nonconvex_constraints, trap))
-
-
-def test_a_solve_stuck_at_w_tr_max_stops_as_stalled_early() -> None:
-    import dataclasses
-
-    # The weight pinned at its maximum: the iterates settle against the trap.
-    settings = ptr.Settings(max_iterations=60, w_tr=1.0, w_tr_max=1.0, adapt_w_tr=False, stuck_iterations=10,
-                            verbose=False)
-    result = ptr.Solver(_goal_inside_an_obstacle(), settings).solve()
-    assert result.status is ptr.Status.STALLED
-    assert result.iterations == 10
-    assert "10 iterations with w_tr = 1" in result.message and result.violation > 0.1
-    off = ptr.Solver(_goal_inside_an_obstacle(), dataclasses.replace(settings, stuck_iterations=0)).solve()
-    assert off.status is ptr.Status.MAX_ITERATIONS and off.iterations == 60
-
-
-def test_solve_takes_other_loop_settings_but_not_compiled_ones() -> None:
-    import dataclasses
-
-    from problems import unicycle_obstacles
-
-    settings = ptr.Settings(max_iterations=200, verbose=False)
-    solver = ptr.Solver(unicycle_obstacles.make(), settings)
-    a = solver.solve()
-    b = solver.solve(settings=dataclasses.replace(settings, w_tr=0.1))
-    assert a.converged and b.converged
-    assert a.history[0].w_tr == settings.w_tr and b.history[0].w_tr == 0.1
-    assert b.tf == pytest.approx(a.tf, rel=1e-3)
-    with pytest.raises(ValueError, match="w_vc"):
-        solver.solve(settings=dataclasses.replace(settings, w_vc=10.0))
-
-
-def test_a_flat_cost_that_is_not_converged_stiffens_the_trust_region() -> None:
-    """``tr_stall_iterations``: the cost settles (to ``tol_cost``) long before
-    an unreachable defect tolerance; every 5 such iterations the weight is
-    multiplied by ``tr_factor``, and not without the rule."""
-    import dataclasses
-
-    from problems import unicycle_obstacles
-
-    base = ptr.Settings(max_iterations=60, w_tr=1.0, tol_cost=1e-3, tol_defect=0.0, adapt_w_tr=False, verbose=False)
-    plain = ptr.Solver(unicycle_obstacles.make(), base).solve()
-    stiff = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(base, tr_stall_iterations=5)).solve()
-    assert {r.w_tr for r in plain.history} == {base.w_tr}
-    w = np.array([r.w_tr for r in stiff.history])
-    rises = np.flatnonzero(w[1:] > w[:-1])
-    assert rises.size >= 3
-    assert np.all(np.diff(rises) >= 5)  # at most once per 5 iterations
-    assert np.allclose(w[rises + 1] / w[rises], base.tr_factor)
+    result = ptr.Solver(problem, ptr.Settings(verbose=False)).solve()
+    assert result.status is ptr.Status.STALLED, result.message
+    assert result.iterations < ptr.Settings().max_iterations
+    assert result.violation > 0.5
