@@ -136,7 +136,7 @@ def dubins_car(between: int = 4) -> PeerCase:
     def path(x):
         return np.concatenate([box_path(x_lo, x_hi)(x), [r - math.hypot(x[0] - cx, x[1] - cy)]])
 
-    settings = ptr.Settings(verbose=False, rk4_substeps=10, tol_cost=1e-7)
+    settings = ptr.Settings(verbose=False, rk4_substeps=10)
     return PeerCase("dubins_car", "Dubins car, 8 nodes", problem, settings, f_np, path, 0.4,
                     "straight line at full speed: 4 m / 10 m/s")
 
@@ -184,7 +184,7 @@ def brachistochrone(between: int = 29, substeps: int = 60) -> PeerCase:
         convex_constraints=lambda v: [v.tf <= T],
         nonconvex_constraints=(box_between(x_lo, x_hi, between),),
     )
-    settings = ptr.Settings(verbose=False, rk4_substeps=substeps, tol_cost=1e-8)
+    settings = ptr.Settings(verbose=False, rk4_substeps=substeps)
     t_opt = cycloid_time(10.0, 5.0, g)
     return PeerCase("brachistochrone", "brachistochrone, 2 nodes", problem, settings, f_np,
                     box_path(x_lo, x_hi), t_opt,
@@ -256,7 +256,7 @@ def drone_racing(between: int = 0) -> PeerCase:
         scaling=ptr.Scaling(x_scale=np.array([50.0, 50.0, 10.0, 20.0, 20.0, 10.0]),
                             x_center=np.array([80.0, -40.0, 25.0, 0.0, 0.0, 0.0])),
     )
-    settings = ptr.Settings(verbose=False, rk4_substeps=4, tol_cost=1e-7, max_iterations=200, w_tr=3e-4)
+    settings = ptr.Settings(verbose=False, rk4_substeps=4)
     return PeerCase("drone_racing", "drone racing, 10 gates, 22 nodes", problem, settings, f_np,
                     box_path(x_lo, x_hi), None, "no closed form",
                     {"gate_nodes": gate_nodes.tolist(), "tf_per_cost": 10.0})
@@ -348,12 +348,7 @@ def obstacle_avoidance(between: int = 4, substeps: int = 30) -> PeerCase:
         d = x[0:3] - OBS_CENTERS
         return np.concatenate([box_path(x_lo, x_hi)(x), 1.0 - np.einsum("ki,kij,kj->k", d, A_OBS, d)])
 
-    # Exact penalties of 1e2 (the multipliers of a cost t_f ~ 1 are far below; at the core's
-    # 1e4 the trust region had to hold every step and PTR stalled at t_f = 2.6 to 4.0), and a
-    # linearization error of 1 (not 0.1) before the trust region stiffens: over intervals of
-    # 0.24 to 0.8 s at up to 10 rad/s the quaternion kinematics are far from linear.
-    settings = ptr.Settings(verbose=False, rk4_substeps=substeps, tol_cost=1e-7, max_iterations=200,
-                            w_vc=1e2, w_vb=1e2, tr_model_error=1.0, w_tr=1e-2)
+    settings = ptr.Settings(verbose=False, rk4_substeps=substeps)
     return PeerCase("obstacle_avoidance", "6-DoF quadrotor, 3 ellipsoids, 6 nodes", problem, settings, f_np,
                     path, 1.2, "reachable per the issue (best known)")
 

@@ -81,7 +81,7 @@ def run_case(intervals: int, repeat: int, iterations: int, converge: bool) -> di
     scenario = scaled_scenario(intervals, repeat)
     law = recovery_law(scenario.uav)
     problem = ugv_problem(scenario, law, window_layout(scenario, law))
-    fixed = dataclasses.replace(UGV_SETTINGS, max_iterations=iterations, tol_cost=0.0, tol_step=0.0, verbose=False)
+    fixed = dataclasses.replace(UGV_SETTINGS, max_iterations=iterations, tol_optimality=0.0, verbose=False)
     solver = ptr.Solver(problem, fixed)
     cvx = solver.subproblem.cvx
     row = {

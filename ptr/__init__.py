@@ -31,7 +31,7 @@ from ptr.problem import (
 )
 from ptr.registry import available, get, recommended_settings, register
 from ptr.result import IterationRecord, Result
-from ptr.settings import ConvexSolver, Settings, TrustRegion
+from ptr.settings import ConvexSolver, Settings, TrustMetric, TrustRegion
 from ptr.solver import Solver, solve
 from ptr.status import Status, SubproblemStatus
 
@@ -50,6 +50,7 @@ __all__ = [
     "Status",
     "SubproblemStatus",
     "TimeMode",
+    "TrustMetric",
     "TrustRegion",
     "Variables",
     "available",

@@ -35,6 +35,18 @@ class ConvexSolver(enum.Enum):
 _COMPILED = {"compiled": True}
 
 
+class TrustMetric(enum.Enum):
+    """How the soft trust region measures a step (:mod:`ptr.curvature`).
+
+    DYNAMICS: ``diag(J^T J)`` of the scaled dynamics rows (Gauss-Newton): each
+        variable weighed by how far it moves the interval's end state.
+    IDENTITY: the scaled variables' own Euclidean norm (plain PTR).
+    """
+
+    DYNAMICS = "dynamics"
+    IDENTITY = "identity"
+
+
 #: The least the rule scales the curvature term by.
 CURVATURE_WEIGHT_MIN = 1e-6
 
@@ -69,6 +81,7 @@ class TrustRegion:
         w_tr_min, w_tr_max: the range of the weight; a step rejected at
             ``w_tr_max`` ends the solve as ``Status.STALLED``.
         second_order_correction: try the corrected step (one more convex solve).
+        metric: how the trust region measures a step (:class:`TrustMetric`).
     """
 
     w_tr: float = 1e-2
@@ -79,8 +92,11 @@ class TrustRegion:
     w_tr_min: float = 1e-6
     w_tr_max: float = 1e6
     second_order_correction: bool = True
+    metric: TrustMetric = TrustMetric.DYNAMICS
 
     def __post_init__(self) -> None:
+        if not isinstance(self.metric, TrustMetric):
+            raise ValueError(f"TrustRegion.metric must be a ptr.TrustMetric, got {self.metric!r}")
         for name in ("w_tr", "factor", "w_tr_min", "w_tr_max"):
             if not _is_real(getattr(self, name)) or not getattr(self, name) > 0:
                 raise ValueError(f"TrustRegion.{name} must be a float > 0, got {getattr(self, name)!r}")

@@ -39,7 +39,7 @@ from ptr.merit import Infeasibility, infeasibility, merit, penalty_weight
 from ptr.problem import Array, Guess, Problem, TimeMode
 from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
-from ptr.settings import COMPILED_FIELDS, Settings
+from ptr.settings import COMPILED_FIELDS, Settings, TrustMetric
 from ptr.status import Status, SubproblemStatus
 from ptr.structure import varying_columns
 from ptr.subproblem import StructureError, Subproblem, SubproblemSolution, pack
@@ -306,7 +306,8 @@ class Solver:
         timer = _Timer()
         with timer("discretize"):
             curvature = self._curvature(state, constants)
-            metric = dynamics_metric(self.problem, state.model.dyn_coeff)
+            metric = (dynamics_metric(self.problem, state.model.dyn_coeff)
+                      if rule.metric is TrustMetric.DYNAMICS else None)
         with timer("update"):
             try:
                 weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,

@@ -51,8 +51,10 @@ from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
 
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
-#: keep the turning dynamics accurate to millimetres.
-UGV_SETTINGS = ptr.Settings(verbose=False, rk4_substeps=40)
+#: keep the turning dynamics accurate to millimetres; a predicted decrease of
+#: 1e-5 of the cost (about 0.07 s of T_f) ends the long, nearly flat valley
+#: where the braking and acceleration intervals are still shortening.
+UGV_SETTINGS = ptr.Settings(verbose=False, rk4_substeps=40, tol_optimality=1e-5)
 
 
 @dataclass(frozen=True)
