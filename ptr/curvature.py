@@ -207,6 +207,36 @@ def make_lagrangian_hessian(
     return jax.jit(run)
 
 
+def free_curvature_entries(problem: Problem, interval_cols: np.ndarray,
+                           node_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(interval[N, a, a], node[N + 1, b, b])`` masks, 1 where both of an
+    entry's columns are free variables of the subproblem and 0 where one is
+    fixed by a boundary value (``initial_state`` in interval 0 and node 0,
+    ``final_state`` in node N).
+
+    The Hessian is projected onto the PSD cone *after* this restriction: the
+    projection of an indefinite block couples its columns, so projecting
+    first would put curvature on a free input through a fixed state (the
+    bilinear ``x_0 u_0`` term of a block whose ``x_0`` cannot move becomes a
+    positive ``u_0^2`` term that no function has)."""
+    N, nx = problem.N, problem.nx
+
+    def fixed(state: np.ndarray | None) -> np.ndarray:
+        if state is None:
+            return np.zeros(nx, bool)
+        return np.isfinite(np.asarray(state, float))
+
+    def masks(cols: np.ndarray, count: int, fixed_at: dict[int, np.ndarray]) -> np.ndarray:
+        free = np.ones((count, cols.size))
+        for k, fixed_x in fixed_at.items():
+            is_state = cols < nx
+            free[k, is_state] = ~fixed_x[cols[is_state]]
+        return free[:, :, None] * free[:, None, :]
+
+    first, last = fixed(problem.initial_state), fixed(problem.final_state)
+    return masks(interval_cols, N, {0: first}), masks(node_cols, N + 1, {0: first, N: last})
+
+
 def psd_factor(H: np.ndarray) -> np.ndarray:
     """Rows ``R[..., a, a]`` with ``R^T R`` the projection of the symmetric
     blocks ``H[..., a, a]`` onto the positive semidefinite cone (zero for a

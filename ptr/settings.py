@@ -183,7 +183,7 @@ class Settings:
 
     max_iterations: int = 200
     trust_region: TrustRegion = field(default_factory=TrustRegion)
-    tol_optimality: float = 1e-8
+    tol_optimality: float = 1e-10
     tol_defect: float = 1e-6
     tol_feasibility: float = 1e-6
     tol_virtual: float = 1e-7

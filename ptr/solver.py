@@ -32,7 +32,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ptr.curvature import Multipliers, curvature_substeps, dynamics_metric, make_lagrangian_hessian, psd_factor
+from ptr.curvature import (
+    Multipliers,
+    curvature_substeps,
+    dynamics_metric,
+    free_curvature_entries,
+    make_lagrangian_hessian,
+    psd_factor,
+)
 from ptr.linearize import Model, make_model
 from ptr.log import IterationLog
 from ptr.merit import Infeasibility, infeasibility, merit, penalty_weight
@@ -199,8 +206,11 @@ class Solver:
         node_blocks += [[m.costs[j].coeff for m in samples] for j in range(len(pb.nonconvex_costs))]
         interval_cols = varying_columns(interval_blocks, nz)
         node_cols = varying_columns(node_blocks, nzn)
+        if pb.time_mode is TimeMode.FIXED:  # s_k is data, not a variable: no curvature along it
+            interval_cols = interval_cols[interval_cols != pb.nx + 2 * pb.nu]
         if not interval_cols.size and not node_cols.size:
             return None, None
+        self._curvature_free = free_curvature_entries(pb, interval_cols, node_cols)
         hessian = make_lagrangian_hessian(pb, self.scaling, curvature_substeps(self.settings.rk4_substeps),
                                           interval_cols, node_cols)
         compiled = hessian.lower(*self._model_args(guess, constants),
@@ -432,7 +442,9 @@ class Solver:
         H = self._hessian(*self._model_args(state.ref, constants)[:4], self._jax_constants(constants),
                           state.multipliers)
         root = np.sqrt(state.curvature_weight)
-        return {"intervals": root * psd_factor(H.interval), "nodes": root * psd_factor(H.node)}
+        free_i, free_n = self._curvature_free
+        return {"intervals": root * psd_factor(np.asarray(H.interval) * free_i),
+                "nodes": root * psd_factor(np.asarray(H.node) * free_n)}
 
     def _evaluate_trial(self, sol: SubproblemSolution, constants: Mapping[str, np.ndarray]) -> _Trial:
         """The nonlinear functions at a subproblem's solution."""
