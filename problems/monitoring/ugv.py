@@ -38,7 +38,6 @@ the nodes.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -49,6 +48,7 @@ import numpy as np
 import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
+from problems.monitoring.ugv_guess import DrivenGuess, auto_windows, drive_guess
 
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
 #: keep the turning dynamics accurate to millimetres.
@@ -70,98 +70,22 @@ def rendezvous_points(scenario: Scenario, law: RecoveryLaw) -> np.ndarray:
     return np.array([law.common_rendezvous_point(c.targets, scenario.uav.gamma_max)[0] for c in scenario.clusters])
 
 
-def _polyline(scenario: Scenario, points: np.ndarray) -> np.ndarray:
-    """Push every waypoint out of the obstacles, and add a detour point where a
-    straight leg crosses one (one pass per obstacle; enough for convex ellipses
-    that do not overlap)."""
-    def outside(p: np.ndarray, margin: float = 1.15) -> np.ndarray:
-        for ob in scenario.obstacles:
-            lvl = ob.level(p)
-            if lvl < margin**2:
-                p = ob.center + (p - ob.center) * margin / math.sqrt(max(lvl, 1e-12))
-        return p
-
-    path = [points[0]]
-    for a, b in itertools.pairwise(points):
-        for ob in scenario.obstacles:
-            s = np.linspace(0.0, 1.0, 200)[:, None]
-            seg = a + s * (b - a)
-            lvl = ob.level(seg)
-            if lvl.min() < 1.0:
-                mid = seg[int(np.argmin(lvl))]
-                # Go round on the side of the segment's closest point.
-                d = mid - ob.center
-                if np.linalg.norm(d) < 1e-6:
-                    d = np.array([-(b - a)[1], (b - a)[0]])
-                detour = ob.center + d / np.linalg.norm(d) * 1.3 * float(np.max(ob.semi_axes))
-                path.append(outside(detour))
-        path.append(b)
-    return np.array(path)
-
-
 def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
-    """Windows from the scenario, or spread along the guess path by arc length."""
+    """Windows from the scenario, or placed so that every leg between them has
+    intervals for its phases (:func:`ugv_guess.auto_windows`)."""
     rv = rendezvous_points(scenario, law)
     if scenario.clusters[0].window is not None:
         return WindowLayout(tuple(c.window for c in scenario.clusters), rv)
-    N, W = scenario.N, scenario.window_nodes
-    pts = np.vstack([scenario.ugv_start[:2], rv, scenario.ugv_final[:2]])
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    frac = cum[1:-1] / cum[-1]
-    windows, last = [], -1
-    for i, f in enumerate(frac):
-        k1 = round(f * N - (W - 1) / 2)
-        k1 = max(k1, last + 1, 1)
-        k1 = min(k1, N - 1 - (W - 1) - (len(frac) - 1 - i) * W)
-        windows.append((k1, k1 + W - 1))
-        last = k1 + W - 1
-    return WindowLayout(tuple(windows), rv)
+    return WindowLayout(auto_windows(scenario, rv), rv)
 
 
-def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> ptr.Guess:
-    """A guess from the scenario alone: a polyline start -> each cluster's
-    rendezvous point -> final, around the obstacles; window nodes parked on the
-    rendezvous point for T_min; elsewhere nodes spread by arc length at
-    ``cruise * v_max``."""
-    N = scenario.N
-    v_c = cruise * scenario.ugv_v_max
-    X = np.zeros((N + 1, 4))
-    s = np.zeros(N)
-    anchors = [(0, scenario.ugv_start[:2])]
-    for (k1, k2), p in zip(layout.windows, layout.rendezvous, strict=True):
-        anchors += [(k1, p), (k2, p)]
-    anchors.append((N, scenario.ugv_final[:2]))
-    for (ka, pa), (kb, pb) in itertools.pairwise(anchors):
-        if kb == ka:
-            continue
-        leg = _polyline(scenario, np.array([pa, pb]))
-        seg_len = np.linalg.norm(np.diff(leg, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-        total = cum[-1]
-        for k in range(ka, kb + 1):
-            f = (k - ka) / (kb - ka)
-            d = f * total
-            i = min(int(np.searchsorted(cum, d, side="right")) - 1, len(seg_len) - 1)
-            t = (d - cum[i]) / seg_len[i] if seg_len[i] > 0 else 0.0
-            X[k, :2] = leg[i] + t * (leg[i + 1] - leg[i])
-        if total < 1e-6:  # a window: parked
-            s[ka:kb] = scenario.T_min / (kb - ka) * 1.05
-        else:
-            s[ka:kb] = total / (kb - ka) / v_c
-    # Heading along the path; parked (window) nodes keep the heading they arrived with.
-    heading = np.empty(N + 1)
-    current = float(scenario.ugv_start[2])
-    for k in range(N + 1):
-        d = X[min(k + 1, N), :2] - X[max(k - 1, 0), :2]
-        if np.linalg.norm(d) > 1e-6:
-            current = math.atan2(d[1], d[0])
-        heading[k] = current
-    X[:, 2] = np.unwrap(heading)
-    X[0, 2], X[-1, 2] = scenario.ugv_start[2], scenario.ugv_final[2]
-    moving = np.concatenate([[0.0], np.linalg.norm(np.diff(X[:, :2], axis=0), axis=1) / s])
-    X[:, 3] = np.clip(moving, 0.0, scenario.ugv_v_max)
-    X[0, 3], X[-1, 3] = scenario.ugv_start[3], scenario.ugv_final[3]
-    return ptr.Guess(X=X, U=np.zeros((N + 1, 2)), s=s, p=np.zeros(0))
+def ugv_guess(scenario: Scenario, layout: WindowLayout, law: RecoveryLaw | None = None) -> ptr.Guess:
+    """The guess of :func:`ugv_problem` (:func:`ugv_guess.drive_guess`: stop and
+    go along the route, integrated; ``p`` empty). ``law`` defaults to the
+    scenario's UAV's (:func:`problems.monitoring.reachable.recovery_law`)."""
+    from problems.monitoring.reachable import recovery_law
+
+    return drive_guess(scenario, law or recovery_law(scenario.uav), layout.windows, layout.rendezvous).guess
 
 
 #: Points inside every interval where the continuous-time constraints are
@@ -220,6 +144,7 @@ def ugv_problem(
     layout: WindowLayout | None = None,
     between_nodes: int = BETWEEN_NODES,
     accel_scale: float | None = None,
+    driven: DrivenGuess | None = None,
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -235,7 +160,8 @@ def ugv_problem(
     """
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
-    guess = ugv_guess(scenario, layout)
+    driven = driven or drive_guess(scenario, law, layout.windows, layout.rendezvous)
+    guess = driven.guess
     T_ref = float(np.sum(guess.s))
     gamma_max = scenario.uav.gamma_max
     n_targets = sum(len(c.target_ids) for c in scenario.clusters)
@@ -358,7 +284,9 @@ def ugv_problem(
         ),
         p_bounds=(np.zeros(n_targets), np.ones(n_targets)),
         initial_state=scenario.ugv_start,
-        final_state=scenario.ugv_final,
+        # The final heading up to whole turns: the guess's (the scenario's plus
+        # the turns its route makes; the plan checker compares headings modulo 2 pi).
+        final_state=np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]]),
         convex_cost=cost,
         convex_constraints=constraints,
         nonconvex_constraints=tuple(
