@@ -13,8 +13,8 @@
 
 The rendezvous constraints are convex in (p_k, gamma) and are passed to the
 subproblem as such at the window nodes (vectorized over all window nodes and
-targets). The cost is divided by the guess's duration so that it is O(1);
-that does not move the optimum.
+targets). The cost is written in its own units (seconds): the core
+normalizes it (``ptr.Result.cost_scale``).
 
 Between the nodes (DESIGN.md: intervals are minutes long against the UGV's
 seconds-long dynamics), by default:
@@ -23,17 +23,22 @@ seconds-long dynamics), by default:
   the speed is a quadratic in time whose middle Bernstein coefficient
   ``v_k + s_k a_k / 2`` is bounded to ``[0, v_max]`` (a per-interval
   constraint, linearized in ``(v_k, a_k, s_k)``);
-* the obstacle keep-outs hold at ``BETWEEN_NODES`` points inside every
-  interval on the integrated state, against ellipses inflated by the largest
-  chord sagitta between those points (:func:`obstacle_margin`); intervals
-  outside windows are capped in length so that the margin is bounded;
-* during each window, every target's rendezvous set (20) holds at the same
-  points (``gamma_e`` is the problem's static parameter vector, so these
-  constraints can use it).
+* the obstacle keep-outs hold on the whole path, with
+  :data:`keep_out.MARGIN` metres to spare: each interval's path, integrated
+  in the constraint, is cut into pieces whose chords keep clear of every
+  ellipse by their own bound on the path's distance from the chord
+  (:mod:`problems.monitoring.keep_out` states the guarantee);
+* during each window, every target's rendezvous set (20) holds at
+  ``rendezvous_constraint_points(BETWEEN_NODES)`` points inside every window
+  interval on the integrated state (``gamma_e`` is the problem's static
+  parameter vector, so these constraints can use it).
 
 ``between_nodes=0`` gives the paper's node-wise (24)-(25) for comparison; its
 plans leave the speed bound, the obstacles and the rendezvous sets between
 the nodes.
+
+The guess (:mod:`problems.monitoring.ugv_guess`) drives: it is the bicycle
+integrated under stop-and-go speeds and route-following steering.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import ptr
+from problems.monitoring.keep_out import keep_out_constraint
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv_guess import DrivenGuess, auto_windows, drive_guess
@@ -126,16 +132,31 @@ def rendezvous_rows(
 
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
-    """Inflation [m] of every obstacle so that the path between two constraint
-    points cannot cut into the true ellipse: a chord of length ``d`` between
-    points outside a convex set of smallest radius of curvature ``rho`` enters
-    it by at most the sagitta ``d^2 / (8 rho)``; ``d`` is the distance driven at
-    ``v_max`` over the longest interval ``dt`` split by the points."""
+    """The former inflation [m] of every obstacle by the largest chord sagitta
+    ``(v_max dt / (M + 1))^2 / (8 rho_min) + 2`` (``ugv_problem`` no longer
+    uses it; kept for ``benchmarks/ipopt_peer.py``'s transcription of the
+    former problem)."""
     if between_nodes == 0 or not scenario.obstacles:
         return 0.0
     d = scenario.ugv_v_max * dt / (between_nodes + 1)
     rho = min(float(np.min(ob.semi_axes) ** 2 / np.max(ob.semi_axes)) for ob in scenario.obstacles)
     return d**2 / (8 * rho) + 2.0
+
+
+#: The keep-outs' pieces are at most this long [m] on the guess's longest
+#: interval (``keep_out_chords``).
+PIECE_LENGTH = 200.0
+
+
+def keep_out_chords(guess: ptr.Guess, v_max: float, lo: int = 8, hi: int = 64) -> int:
+    """Pieces per interval of the keep-outs (:mod:`keep_out`): the guess's
+    longest interval (at ``v_max``) in pieces of ``PIECE_LENGTH``, within
+    ``[lo, hi]``. Their chord deviation ``0.18 l^2 kappa`` is then about a
+    metre where the path is straight and a few where it turns."""
+    longest = float(np.max(guess.s)) * v_max if guess.s.size else 0.0
+    moving = guess.s[np.abs(guess.X[:-1, 3]) + np.abs(guess.X[1:, 3]) > 0]
+    longest = float(np.max(moving)) * v_max if moving.size else longest
+    return int(min(max(math.ceil(longest / PIECE_LENGTH), lo), hi))
 
 
 def ugv_problem(
@@ -145,16 +166,19 @@ def ugv_problem(
     between_nodes: int = BETWEEN_NODES,
     accel_scale: float | None = None,
     driven: DrivenGuess | None = None,
+    chords: int | None = None,
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
-    ``between_nodes`` points inside every interval carry the obstacle
-    keep-outs (inflated by :func:`obstacle_margin`) and, inside the windows,
-    the rendezvous sets (20), on the state integrated from the interval's
-    first node; the speed bound holds on whole intervals through its
-    Bernstein coefficient: the constraints then hold along the continuous
-    trajectory, not only at the nodes. ``between_nodes=0`` gives the paper's
-    node-wise (24)-(25), whose plans leave the bounds between the nodes.
+    The obstacle keep-outs hold on the whole path (:mod:`keep_out`, in
+    ``chords`` pieces per interval, default :func:`keep_out_chords`);
+    inside every window interval, ``2 between_nodes + 1`` points
+    (:func:`rendezvous_constraint_points`) carry the rendezvous sets (20),
+    on the state integrated from the interval's first node; the speed
+    bound holds on whole intervals through its Bernstein coefficient: the
+    constraints then hold along the continuous trajectory, not only at the
+    nodes. ``between_nodes=0`` gives the paper's node-wise (24)-(25), whose
+    plans leave the bounds between the nodes.
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
     """
@@ -173,14 +197,6 @@ def ugv_problem(
     # number in these constraints is O(1).
     Le = np.linalg.cholesky(Pe_n)
     dt_ref = T_ref / N
-    # Intervals outside the windows are at most ``s_cap`` long, which bounds
-    # the distance between constraint points and so the obstacles' margin.
-    in_window = np.zeros(N, bool)
-    for k1, k2 in layout.windows:
-        in_window[k1:k2] = True
-    free = np.flatnonzero(~in_window)
-    s_cap = max(2.0 * dt_ref, 1.1 * float(np.max(guess.s[free])))
-    margin = obstacle_margin(scenario, between_nodes, s_cap)
 
     def dynamics(x, u, p, c):
         return jnp.array([
@@ -190,9 +206,9 @@ def ugv_problem(
             u[0],
         ])
 
-    def keep_out(ob):
+    def node_keep_out(ob):  # the node-wise (24), between_nodes = 0
         cth, sth = math.cos(ob.angle), math.sin(ob.angle)
-        a, b = ob.semi_axes + margin
+        a, b = ob.semi_axes
         cx, cy = ob.center
 
         def fn(x, u, p, c):
@@ -225,24 +241,25 @@ def ugv_problem(
         ]
         for k1, k2 in layout.windows:
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
-        if between_nodes:
-            cons.append(v.s[free] <= s_cap)
         return cons
 
     def cost(v):
-        return (
-            scenario.w_time * v.tf
-            + scenario.w_input * cp.sum_squares(v.U)
-            + scenario.w_gamma * cp.sum(v.p)
-        ) / T_ref
+        return scenario.w_time * v.tf + scenario.w_input * cp.sum_squares(v.U) + scenario.w_gamma * cp.sum(v.p)
 
-    s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
+    s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min, 1.25 * float(np.max(guess.s)))
     v_max = scenario.ugv_v_max
     # The guess's return budgets: the largest level over its window nodes.
     g0 = np.zeros(n_targets)
     lvl = np.einsum("ri,ik,rk->r", guess.X[node_rows, :2] - target_pos, Pe_n, guess.X[node_rows, :2] - target_pos)
     np.maximum.at(g0, target_rows, lvl)
     guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s, p=np.clip(g0, 0.0, 1.0))
+    obstacles: tuple[ptr.NonconvexConstraint, ...] = ()
+    if scenario.obstacles and between_nodes:
+        chords = chords or keep_out_chords(guess, v_max)
+        obstacles = (keep_out_constraint(scenario.obstacles, L_wb, chords),)
+    elif scenario.obstacles:
+        obstacles = tuple(ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=node_keep_out(ob))
+                          for i, ob in enumerate(scenario.obstacles))
     continuous: tuple[ptr.NonconvexConstraint, ...] = ()
     if between_nodes:
         continuous = (
@@ -289,11 +306,7 @@ def ugv_problem(
         final_state=np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]]),
         convex_cost=cost,
         convex_constraints=constraints,
-        nonconvex_constraints=tuple(
-            ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob), between_nodes=between_nodes)
-            for i, ob in enumerate(scenario.obstacles)
-        )
-        + continuous,
+        nonconvex_constraints=obstacles + continuous,
         time_offset=scenario.T0,
         # Inputs act through intervals of minutes: a steering angle of
         # L / (v_max * dt) already turns the UGV by a radian over one interval,

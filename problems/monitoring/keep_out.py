@@ -1,0 +1,198 @@
+"""The obstacle keep-outs (6) of the UGV along its continuous path.
+
+**The guarantee.** On every interval ``k`` the UGV's path is cut at
+``tau_i = i / C``, ``i = 0..C`` (``C = chords``), into ``C`` pieces, and for
+each piece and each obstacle ellipse ``E = {p : |A (p - c)| <= 1}``:
+
+1. *The piece stays near its chord.* A piece of length ``l`` whose curvature
+   is at most ``kappa`` stays within ``e = CHORD_DEVIATION * l^2 * kappa`` of
+   the straight chord between its ends. (Schur's comparison theorem: the
+   chord is at least ``(2 / kappa) sin(l kappa / 2)`` long when ``l kappa <=
+   pi``, so a point of the piece, within ``s`` and ``l - s`` of its ends, is
+   within ``(1 / 2) sqrt(l^2 - chord^2) <= l^2 kappa / (4 sqrt 3)`` of the
+   chord; and always within ``l / 2``; ``0.18 l^2 kappa`` is above both.)
+   ``l`` is bounded by the integral of ``|v|`` over the piece (the speed's
+   Bernstein coefficients on it: the acceleration is linear, the speed
+   quadratic), and ``kappa`` by ``max |tan delta| / L`` at the piece's ends
+   (the steering is linear in time, so ``|tan delta|`` peaks at an end).
+2. *The chord keeps clear of the ellipse.* With ``u(lambda) = A (p_i +
+   lambda (p_{i+1} - p_i) - c)`` and ``u*`` its point nearest the origin on
+   ``[0, 1]`` (closed form), the chord lies in the half-plane ``n . u >=
+   |u*|`` (``n = u* / |u*|``) and the ellipse in ``n . u <= 1``: two
+   parallel lines ``(|u*| - 1) / |A^T n|`` metres apart.
+
+The constraint ``e + margin - (|u*| - 1) / |A^T n| <= 0`` per piece and
+obstacle (metres) therefore keeps every point of the path at least
+``margin`` metres out of every obstacle, with no other inflation than the
+piece's own chord deviation ``e`` (a fraction of a metre on straight
+stretches; for a 200 m piece turning at a 2 km radius, 3.6 m). One row per
+piece takes a smooth maximum over the obstacles (above the maximum, so still
+sufficient; :data:`SOFT_MAX`). It is
+exact for the path the states ``p_i`` come from: (18) integrated from the
+interval's first node with ``RK4_PER_CHORD`` classical RK4 steps per piece
+under the first-order-hold inputs; ``margin`` covers the difference from the
+exact flow (below a millimetre) and the solver's tolerances.
+
+The states are integrated inside the constraint (a ``per_interval``
+:class:`ptr.NonconvexConstraint`: a function of ``(x_k, u_k, u_{k+1}, s_k)``),
+so no point of the path goes unchecked between the nodes and no interval
+needs a cap on its length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import ptr
+from problems.monitoring.scenario import Obstacle
+
+#: The bound ``e = CHORD_DEVIATION l^2 kappa`` on a piece's distance from its chord.
+CHORD_DEVIATION = 0.18
+
+#: RK4 steps per piece of the path.
+RK4_PER_CHORD = 2
+
+#: Clearance [m] every point of the path keeps from every obstacle.
+MARGIN = 1.0
+
+#: Smoothing [m/s, 1/m] of the absolute values in the bounds (keeps them differentiable).
+_EPS_V, _EPS_K = 1e-3, 1e-7
+
+
+def frame(ob: Obstacle) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, c)`` with the ellipse ``{p : |A (p - c)| <= 1}``."""
+    cth, sth = math.cos(ob.angle), math.sin(ob.angle)
+    R = np.array([[cth, -sth], [sth, cth]])
+    return np.diag(1.0 / np.asarray(ob.semi_axes, float)) @ R.T, np.asarray(ob.center, float)
+
+
+def chord_gap(A, c, p, q, xp=np):
+    """``(|u*|, |A^T n|)`` of item 2 for chords ``[p, q]`` (``[..., 2]``):
+    the chord is at least ``(|u*| - 1) / |A^T n|`` metres from the ellipse."""
+    u = (p - c) @ A.T
+    w = (q - c) @ A.T
+    d = w - u
+    dd = xp.sum(d * d, axis=-1)
+    # (+1e-12: a chord of no length, as when parked, keeps finite derivatives)
+    lam = xp.clip(-xp.sum(u * d, axis=-1) / (dd + 1e-12), 0.0, 1.0)
+    near = u + lam[..., None] * d
+    r = xp.sqrt(xp.sum(near * near, axis=-1))
+    n = near / xp.maximum(r, 1e-12)[..., None]
+    return r, xp.sqrt(xp.sum((n @ A) ** 2, axis=-1))
+
+
+def chord_clearance(A: np.ndarray, c: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """A lower bound [m] on the distance from each chord ``[p, q]`` to the
+    ellipse (negative: the chord may enter it)."""
+    r, g = chord_gap(A, c, p, q)
+    return (r - 1.0) / g
+
+
+def piece_bounds(v0, a0, a1, d0, d1, s, chords: int, wheelbase: float, xp=np):
+    """``(length, kappa)`` ``[..., chords]``: upper bounds on each piece's
+    length and curvature for an interval with start speed ``v0``,
+    accelerations ``a0 -> a1``, steering ``d0 -> d1`` and duration ``s``."""
+    tau = xp.arange(chords + 1) / chords
+    v0, a0, a1, d0, d1, s = (xp.asarray(z)[..., None] for z in (v0, a0, a1, d0, d1, s))
+    v = v0 + s * a0 * tau + 0.5 * s * (a1 - a0) * tau**2
+    acc = a0 + (a1 - a0) * tau
+    dt = s / chords
+
+    def soft_abs(z, eps):
+        return xp.sqrt(z * z + eps * eps)
+
+    b0, b2 = v[..., :-1], v[..., 1:]
+    b1 = b0 + 0.5 * dt * acc[..., :-1]  # Bernstein coefficients of the speed on each piece
+    length = dt * (soft_abs(b0, _EPS_V) + soft_abs(b1, _EPS_V) + soft_abs(b2, _EPS_V)) / 3
+    k = soft_abs(xp.tan(d0 + (d1 - d0) * tau), _EPS_K * wheelbase) / wheelbase
+    ka, kb = k[..., :-1], k[..., 1:]
+    kappa = 0.5 * (ka + kb + soft_abs(ka - kb, _EPS_K))  # >= max(ka, kb)
+    return length, kappa
+
+
+def _bicycle(x, u, wheelbase):
+    return jnp.array([x[3] * jnp.cos(x[2]), x[3] * jnp.sin(x[2]), x[3] * jnp.tan(u[1]) / wheelbase, u[0]])
+
+
+def path_points(x_k, u_k, u_next, s_k, chords: int, wheelbase: float):
+    """States ``[chords + 1, 4]`` at ``tau = i / chords`` (JAX, RK4)."""
+    per = RK4_PER_CHORD
+    h = 1.0 / (chords * per)
+
+    def rhs(tau, x):
+        return s_k * _bicycle(x, u_k + tau * (u_next - u_k), wheelbase)
+
+    def step(tau, x):
+        k1 = rhs(tau, x)
+        k2 = rhs(tau + 0.5 * h, x + 0.5 * h * k1)
+        k3 = rhs(tau + 0.5 * h, x + 0.5 * h * k2)
+        k4 = rhs(tau + h, x + h * k3)
+        return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def piece(x, j):
+        x = jax.lax.fori_loop(0, per, lambda i, xx: step((j * per + i) * h, xx), x)
+        return x, x
+
+    _, xs = jax.lax.scan(piece, x_k, jnp.arange(chords))
+    return jnp.concatenate([x_k[None], xs], axis=0)
+
+
+#: Temperature [m] of the smooth maximum over the obstacles (log-sum-exp,
+#: above the maximum by at most ``SOFT_MAX * ln(n_obstacles)``, and by about
+#: nothing when one obstacle is nearer than the others by a few of it).
+SOFT_MAX = 1.0
+
+#: Metres per unit of the constraint's value in the subproblem.
+VALUE_SCALE = 100.0
+
+
+def keep_out_constraint(
+    obstacles: Sequence[Obstacle], wheelbase: float, chords: int, margin: float = MARGIN
+) -> ptr.NonconvexConstraint:
+    """The keep-outs on every piece of every interval (module docstring):
+    ``[chords]`` values ``<= 0`` per interval, each the smooth maximum
+    (``SOFT_MAX``) over the obstacles of ``e + margin - (|u*| - 1) / |A^T n|``
+    metres (the piece's deviation bound plus the margin, minus its chord's
+    distance bound), in units of ``VALUE_SCALE``. The smooth maximum is above
+    the largest term, so its ``<= 0`` implies each term's."""
+    frames = [frame(ob) for ob in obstacles]
+    As = jnp.asarray(np.stack([A for A, _ in frames]))  # [O, 2, 2]
+    cs = jnp.asarray(np.stack([c for _, c in frames]))  # [O, 2]
+
+    def fn(x_k, u_k, u_next, s_k, p, c):
+        pts = path_points(x_k, u_k, u_next, s_k, chords, wheelbase)[:, :2]  # [C + 1, 2]
+        length, kappa = piece_bounds(x_k[3], u_k[0], u_next[0], u_k[1], u_next[1], s_k, chords, wheelbase, jnp)
+        need = CHORD_DEVIATION * length**2 * kappa + margin  # [C] metres
+
+        def one(A, cc):
+            r, g = chord_gap(A, cc, pts[:-1], pts[1:], jnp)
+            return need - (r - 1.0) / g  # [C] metres
+
+        h = jax.vmap(one)(As, cs)  # [O, C]
+        top = jax.lax.stop_gradient(jnp.max(h, axis=0))
+        return (top + SOFT_MAX * jnp.log(jnp.sum(jnp.exp((h - top) / SOFT_MAX), axis=0))) / VALUE_SCALE
+
+    return ptr.NonconvexConstraint(name="obstacles", fn=fn, per_interval=True)
+
+
+def path_clearance(
+    obstacles: Sequence[Obstacle], t: np.ndarray, X: np.ndarray, U: np.ndarray, wheelbase: float, chords: int
+) -> np.ndarray:
+    """``[N, n_obstacles]``: per interval and obstacle, the guaranteed
+    clearance [m] of the module docstring (the least over the pieces of the
+    chord's distance bound minus its chord deviation), on the RK4 path."""
+    f = jax.jit(jax.vmap(lambda x, u0, u1, s: path_points(x, u0, u1, s, chords, wheelbase)))
+    s = np.diff(t)
+    pts = np.asarray(f(jnp.asarray(X[:-1]), jnp.asarray(U[:-1]), jnp.asarray(U[1:]), jnp.asarray(s)))[..., :2]
+    length, kappa = piece_bounds(X[:-1, 3], U[:-1, 0], U[1:, 0], U[:-1, 1], U[1:, 1], s, chords, wheelbase)
+    dev = CHORD_DEVIATION * length**2 * kappa
+    out = np.empty((s.size, len(obstacles)))
+    for o, ob in enumerate(obstacles):
+        A, c = frame(ob)
+        out[:, o] = np.min(chord_clearance(A, c, pts[:, :-1], pts[:, 1:]) - dev, axis=1)
+    return out
