@@ -9,8 +9,9 @@ the plan checker's ``UgvTrajectory``, present on every branch since the
 continuous-time constraints). Per scenario (the reference when none is given,
 and ``problems.monitoring.generate.random_scenario(seed)`` per ``--seeds``):
 
-- the UGV solve with the shipped settings: status, iterations, compile and
-  solve seconds, ms per iteration, T_f;
+- the UGV solve with the shipped settings: status, iterations, seconds
+  (wall and CPU, the machine being shared) to build the problem (its guess
+  included), to compile the solver and to solve, ms per iteration, T_f;
 - the rows of the conic problem Clarabel solves;
 - the clearance of the integrated path: per obstacle, the least Euclidean
   distance [m] from the checker's re-integration (SciPy DOP853 from every
@@ -69,16 +70,17 @@ def measure(scenario, label: str) -> dict:
 
     law = recovery_law(scenario.uav)
     layout = window_layout(scenario, law)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     problem = ugv_problem(scenario, law, layout)
+    guess_s, guess_cpu = time.perf_counter() - t0, time.process_time() - c0
     solver = ptr.Solver(problem, UGV_SETTINGS)
-    compile_s = time.perf_counter() - t0
+    compile_s, compile_cpu = time.perf_counter() - t0 - guess_s, time.process_time() - c0 - guess_cpu
     sub = solver.subproblem
     data, _, _ = sub.cvx.get_problem_data(solver.settings.solver.value)
     rows = int(data["A"].shape[0]) + (sub.rows.n_eq + sub.rows.n_ineq if getattr(sub, "rows", None) is not None else 0)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     result = solver.solve()
-    solve_s = time.perf_counter() - t1
+    solve_s, solve_cpu = time.perf_counter() - t1, time.process_time() - c1
     traj = UgvTrajectory(result.t, result.X, result.U, scenario.ugv_wheelbase)
     clearance = []
     if scenario.obstacles:
@@ -90,9 +92,14 @@ def measure(scenario, label: str) -> dict:
         "obstacles": len(scenario.obstacles),
         "status": result.status.name,
         "iterations": result.iterations,
+        "problem_s": round(guess_s, 2),
+        "problem_cpu_s": round(guess_cpu, 2),
         "compile_s": round(compile_s, 2),
+        "compile_cpu_s": round(compile_cpu, 2),
         "solve_s": round(solve_s, 2),
+        "solve_cpu_s": round(solve_cpu, 2),
         "ms_per_iteration": round(1e3 * solve_s / max(result.iterations, 1), 1),
+        "cpu_ms_per_iteration": round(1e3 * solve_cpu / max(result.iterations, 1), 1),
         "tf": round(result.tf, 2),
         "conic_rows": rows,
         "clearance_m": clearance,

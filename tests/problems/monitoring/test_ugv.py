@@ -48,7 +48,8 @@ def test_guess_is_sane(scenario, law) -> None:
     layout = window_layout(scenario, law)
     g = ugv_guess(scenario, layout)
     np.testing.assert_allclose(g.X[0], scenario.ugv_start)
-    np.testing.assert_allclose(g.X[-1], scenario.ugv_final)
+    # the guess is integrated (the bicycle under its inputs), its end met to rounding
+    np.testing.assert_allclose(g.X[-1], scenario.ugv_final, atol=1e-6)
     assert np.all(g.s > 0) and np.all((g.X[:, 3] >= 0) & (g.X[:, 3] <= scenario.ugv_v_max))
     for ob in scenario.obstacles:
         assert np.all(ob.level(g.X[:, :2]) > 1.0), "a guess node is inside an obstacle"

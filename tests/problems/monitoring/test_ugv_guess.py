@@ -1,0 +1,58 @@
+"""The UGV guess that drives (:mod:`problems.monitoring.ugv_guess`): the
+bicycle (18) integrated under its inputs, checked with the plan checker's
+own integration (SciPy DOP853 from every node) on the reference scenario and
+on generated ones."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from problems.monitoring.check import UgvTrajectory, penetration_depth
+from problems.monitoring.generate import random_scenario
+from problems.monitoring.scenario import load_scenario
+from problems.monitoring.uav import CASE_STUDY
+from problems.monitoring.ugv import window_layout
+from problems.monitoring.ugv_guess import drive_guess
+
+
+def _scenario(which):
+    return load_scenario(CASE_STUDY) if which == "reference" else random_scenario(which)[0]
+
+
+@pytest.mark.parametrize("which", ["reference", 1, 2, 1003])
+def test_the_guess_drives(which, law) -> None:
+    scenario = _scenario(which)
+    layout = window_layout(scenario, law)
+    driven = drive_guess(scenario, law, layout.windows, layout.rendezvous)
+    assert driven.report.driven, driven.report.reason
+    g = driven.guess
+    t = scenario.T0 + np.concatenate([[0.0], np.cumsum(g.s)])
+    traj = UgvTrajectory(t, g.X, g.U, scenario.ugv_wheelbase)
+    assert not traj.failed
+    for k in range(scenario.N):  # dynamically consistent: each interval reaches the next node
+        np.testing.assert_allclose(traj.end_of_interval(k), g.X[k + 1], atol=1e-6)
+    np.testing.assert_allclose(g.X[0], scenario.ugv_start, atol=1e-9)
+    final = np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]])
+    # the final state is met to the error the report declares (to rounding on the reference)
+    assert np.max(np.abs(g.X[-1] - final)) <= driven.report.final_error + 1e-9
+    if which == "reference":
+        assert driven.report.final_error < 1e-6
+    assert abs(math.remainder(driven.final_heading - scenario.ugv_final[2], 2 * math.pi)) < 1e-9  # whole turns
+    # inputs within (19); speed within [0, v_max] along every interval
+    assert np.all(np.abs(g.U[:, 0]) <= scenario.ugv_a_max * (1 + 1e-9))
+    assert np.all(np.abs(g.U[:, 1]) <= scenario.ugv_steer_max * (1 + 1e-9))
+    assert np.all(g.s >= 1.0 - 1e-9)
+    for k in range(scenario.N):
+        _, states = traj.interval_samples(k, 50)
+        assert states[:, 3].min() >= -1e-6 and states[:, 3].max() <= scenario.ugv_v_max + 1e-6
+        for ob in scenario.obstacles:
+            assert np.max(penetration_depth(ob, states[:, :2])) == 0.0
+    # windows long enough, their nodes in every target's sets
+    for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True):
+        assert g.s[k1:k2].sum() >= scenario.T_min * (1 - 1e-9)
+        for k in range(k1, k2 + 1):
+            for q in c.targets:
+                assert law.in_R_K(q, scenario.uav.gamma_max, g.X[k, :2])
