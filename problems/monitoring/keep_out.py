@@ -30,8 +30,16 @@ piece takes a smooth maximum over the obstacles (above the maximum, so still
 sufficient; :data:`SOFT_MAX`). It is
 exact for the path the states ``p_i`` come from: (18) integrated from the
 interval's first node with ``RK4_PER_CHORD`` classical RK4 steps per piece
-under the first-order-hold inputs; ``margin`` covers the difference from the
-exact flow (below a millimetre) and the solver's tolerances.
+under the first-order-hold inputs. The exact flow (what the plan checker
+integrates, from the same node) differs from those points by RK4's error,
+which is not bounded here but small where it matters: the heading is a
+quadrature (nothing in (18) feeds back into it) and the position one along
+it, so the error per step grows like the step's length times the fourth
+power of its turn; below a millimetre while a piece turns by less than a
+radian (``tests/.../test_keep_out.py``; on the reference plan, pieces turn by
+at most 0.07 rad and the points are within 2.3e-5 m of DOP853). ``margin``
+covers that and the solver's tolerances; the checker's re-integration is the
+independent proof for every plan.
 
 The states are integrated inside the constraint (a ``per_interval``
 :class:`ptr.NonconvexConstraint`: a function of ``(x_k, u_k, u_{k+1}, s_k)``),

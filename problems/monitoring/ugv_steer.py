@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
+from problems.monitoring.keep_out import CHORD_DEVIATION, frame, piece_bounds
+from problems.monitoring.keep_out import chord_clearance as keep_out_chord_clearance
 from problems.monitoring.route import arc_lengths, distance_to
 from problems.monitoring.scenario import Obstacle
 from problems.monitoring.ugv_flow import Trajectory, simulate
@@ -56,44 +58,22 @@ FINAL_HEADING_SIGMA = 1e-2
 OBSTACLE_CLEARANCE = 20.0
 OBSTACLE_SIGMA = 1.0
 
-#: The chord bound: a path of length ``l`` and curvature at most ``kappa``
-#: stays within ``CHORD_DEVIATION * l^2 * kappa`` of its chord (Schur's
-#: theorem gives ``l^2 kappa / (4 sqrt 3)`` while ``l kappa <= pi``, and every
-#: point is within ``l / 2`` of an end: 0.18 covers both).
-CHORD_DEVIATION = 0.18
-
-
 @dataclass(frozen=True)
 class Ellipse:
-    """An obstacle as ``{p : |A (p - c)| <= 1}``."""
+    """An obstacle as ``{p : |A (p - c)| <= 1}`` (:func:`keep_out.frame`)."""
 
     A: np.ndarray
     c: np.ndarray
 
     @staticmethod
     def of(ob: Obstacle) -> Ellipse:
-        cth, sth = math.cos(ob.angle), math.sin(ob.angle)
-        R = np.array([[cth, -sth], [sth, cth]])
-        return Ellipse(np.diag(1.0 / np.asarray(ob.semi_axes, float)) @ R.T, np.asarray(ob.center, float))
+        return Ellipse(*frame(ob))
 
 
 def chord_clearance(ell: Ellipse, p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """A lower bound [m] on the distance from each chord ``[p, q]`` (``[..., 2]``)
-    to the ellipse (negative: the chord may enter it).
-
-    With ``u(lambda) = A (p + lambda (q - p) - c)``, let ``u*`` be its point
-    nearest the origin on ``[0, 1]``. The chord lies in the half-plane
-    ``n . u >= |u*|`` (``n = u* / |u*|``) and the ellipse in ``n . u <= 1``;
-    in the plane these are parallel lines ``(|u*| - 1) / |A^T n|`` apart."""
-    u = (p - ell.c) @ ell.A.T
-    w = (q - ell.c) @ ell.A.T
-    d = w - u
-    dd = np.sum(d * d, axis=-1)
-    lam = np.clip(-np.sum(u * d, axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    near = u + lam[..., None] * d
-    r = np.sqrt(np.sum(near * near, axis=-1))
-    n = near / np.maximum(r, 1e-12)[..., None]
-    return (r - 1.0) / np.linalg.norm(n @ ell.A, axis=-1)
+    to the ellipse (negative: the chord may enter it); :func:`keep_out.chord_clearance`."""
+    return keep_out_chord_clearance(ell.A, ell.c, p, q)
 
 
 @dataclass(frozen=True)
@@ -193,20 +173,10 @@ def heading_fit(
 def chord_deviation(traj_v: np.ndarray, accel: np.ndarray, s: np.ndarray, steer: np.ndarray, cells: int,
                     wheelbase: float) -> np.ndarray:
     """``[..., n, cells]``: the bound ``CHORD_DEVIATION l^2 kappa`` on the path's
-    distance from the chord between neighbouring points ``tau = j / cells``:
-    ``l`` the length driven (the speed's Bernstein coefficients bound it),
-    ``kappa = max |tan delta| / L`` at the sub-interval's ends (delta is linear)."""
-    tau = np.arange(cells + 1) / cells
-    v0 = traj_v[..., :-1, None]
-    a0, a1 = accel[..., :-1, None], accel[..., 1:, None]
-    d0, d1 = steer[..., :-1, None], steer[..., 1:, None]
-    ss = s[..., None]
-    v = v0 + ss * a0 * tau + 0.5 * ss * (a1 - a0) * tau**2  # [..., n, cells + 1]
-    dv_mid = ss * (a0 + (a1 - a0) * tau[:-1]) / (2 * cells)  # v' dt / 2 at each sub-interval's start
-    b = np.stack([np.abs(v[..., :-1]), np.abs(v[..., :-1] + dv_mid), np.abs(v[..., 1:])], axis=-1)
-    length = ss / cells * b.sum(-1) / 3  # >= the length driven (Bernstein)
-    curv = np.abs(np.tan(d0 + (d1 - d0) * tau)) / wheelbase
-    kappa = np.maximum(curv[..., :-1], curv[..., 1:])
+    distance from the chord between neighbouring points ``tau = j / cells``
+    (the keep-out's, :func:`keep_out.piece_bounds`)."""
+    length, kappa = piece_bounds(traj_v[..., :-1], accel[..., :-1], accel[..., 1:], steer[..., :-1], steer[..., 1:],
+                                 s, cells, wheelbase)
     return CHORD_DEVIATION * length**2 * kappa
 
 
