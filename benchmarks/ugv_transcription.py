@@ -1,7 +1,7 @@
 """The UGV transcription of problem (26), measured on one tree of the project.
 
     PYTHONPATH=<tree> python benchmarks/ugv_transcription.py [SCENARIO.toml ...] [--seeds 1 2 3]
-                                                             [--json OUT.json]
+                                  [--grow METRES] [--margin-zero] [--json OUT.json]
 
 Run from a folder outside any tree (so that ``PYTHONPATH`` picks the tree
 measured: this script only uses the public ``plan_ugv`` / ``ugv_problem`` and
@@ -17,12 +17,20 @@ and ``problems.monitoring.generate.random_scenario(seed)`` per ``--seeds``):
   distance [m] from the checker's re-integration (SciPy DOP853 from every
   node, ``check.UgvTrajectory``) sampled at 2000 instants per interval plus
   the integrator's steps, to the ellipse (negative: inside, by the
-  checker's ``penetration_depth``).
+  checker's ``penetration_depth``), to the scenario's own obstacles.
+
+What the old inflation of the obstacles costs, two ways: ``--grow M`` plans
+with every semi-axis grown by ``M`` metres (on this branch: the old margin,
+110.4 m on the reference); ``--margin-zero`` sets the tree's
+``ugv.obstacle_margin`` to 0 (on a tree whose ``ugv_problem`` inflates by it:
+the keep-outs at its points between the nodes, uninflated, with no
+guarantee between them).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -62,13 +70,17 @@ def ellipse_distance(ob, p: np.ndarray, samples: int = 200_000) -> float:
     return best
 
 
-def measure(scenario, label: str) -> dict:
+def measure(scenario, label: str, grow: float = 0.0) -> dict:
     import ptr
     from problems.monitoring.check import UgvTrajectory
     from problems.monitoring.reachable import recovery_law
     from problems.monitoring.ugv import UGV_SETTINGS, ugv_problem, window_layout
 
     law = recovery_law(scenario.uav)
+    true_obstacles = scenario.obstacles
+    if grow:
+        scenario = dataclasses.replace(scenario, obstacles=tuple(
+            dataclasses.replace(ob, semi_axes=np.asarray(ob.semi_axes, float) + grow) for ob in scenario.obstacles))
     layout = window_layout(scenario, law)
     t0, c0 = time.perf_counter(), time.process_time()
     problem = ugv_problem(scenario, law, layout)
@@ -83,9 +95,9 @@ def measure(scenario, label: str) -> dict:
     solve_s, solve_cpu = time.perf_counter() - t1, time.process_time() - c1
     traj = UgvTrajectory(result.t, result.X, result.U, scenario.ugv_wheelbase)
     clearance = []
-    if scenario.obstacles:
+    if true_obstacles:
         pts = np.vstack([traj.interval_samples(k, 2000)[1][:, :2] for k in range(scenario.N)])
-        clearance = [round(ellipse_distance(ob, pts), 3) for ob in scenario.obstacles]
+        clearance = [round(ellipse_distance(ob, pts), 3) for ob in true_obstacles]
     return {
         "case": label,
         "N": scenario.N,
@@ -110,8 +122,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("scenarios", nargs="*")
     ap.add_argument("--seeds", type=int, nargs="*", default=[])
+    ap.add_argument("--grow", type=float, default=0.0, help="grow every obstacle's semi-axes by this [m]")
+    ap.add_argument("--margin-zero", action="store_true", help="the tree's ugv.obstacle_margin set to 0")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
+    if args.margin_zero:
+        import problems.monitoring.ugv as ugv_module
+
+        ugv_module.obstacle_margin = lambda *a, **k: 0.0
     from problems.monitoring.generate import random_scenario
     from problems.monitoring.scenario import load_scenario
     from problems.monitoring.uav import CASE_STUDY
@@ -120,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     cases += [(random_scenario(s)[0], f"seed {s}") for s in args.seeds]
     rows = []
     for scenario, label in cases:
-        row = measure(scenario, label)
+        row = measure(scenario, label + (f", obstacles grown by {args.grow:g} m" if args.grow else "")
+                      + (", obstacle_margin = 0" if args.margin_zero else ""), args.grow)
         print(json.dumps(row), flush=True)
         rows.append(row)
     if args.json:
