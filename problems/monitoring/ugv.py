@@ -54,7 +54,7 @@ import ptr
 from problems.monitoring.keep_out import keep_out_constraint
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
-from problems.monitoring.ugv_guess import DrivenGuess, auto_windows, drive_guess
+from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows, drive_guess, polyline_guess
 
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
 #: keep the turning dynamics accurate to millimetres; a predicted decrease of
@@ -169,6 +169,7 @@ def ugv_problem(
     accel_scale: float | None = None,
     driven: DrivenGuess | None = None,
     chords: int | None = None,
+    guess: str = "driven",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -183,9 +184,19 @@ def ugv_problem(
     plans leave the bounds between the nodes.
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
+
+    ``guess``: ``"driven"`` (:func:`ugv_guess.drive_guess`), or
+    ``"polyline"``, the former kind of guess (the route at 0.9 v_max, window
+    nodes parked, zero inputs: not dynamically consistent;
+    :func:`ugv_guess.polyline_guess`), for comparison.
     """
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
+    if guess == "polyline":
+        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
+        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="asked for"))
+    elif guess != "driven":
+        raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")
     driven = driven or drive_guess(scenario, law, layout.windows, layout.rendezvous)
     guess = driven.guess
     T_ref = float(np.sum(guess.s))
