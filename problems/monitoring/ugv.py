@@ -135,9 +135,9 @@ def rendezvous_rows(
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
     """The former inflation [m] of every obstacle by the largest chord sagitta
-    ``(v_max dt / (M + 1))^2 / (8 rho_min) + 2`` (``ugv_problem`` no longer
-    uses it; kept for ``benchmarks/ipopt_peer.py``'s transcription of the
-    former problem)."""
+    ``(v_max dt / (M + 1))^2 / (8 rho_min) + 2`` (``ugv_problem`` uses it
+    only with ``obstacles="sagitta"``, for comparison; and
+    ``benchmarks/ipopt_peer.py``'s transcription of the former problem)."""
     if between_nodes == 0 or not scenario.obstacles:
         return 0.0
     d = scenario.ugv_v_max * dt / (between_nodes + 1)
@@ -170,6 +170,7 @@ def ugv_problem(
     driven: DrivenGuess | None = None,
     chords: int | None = None,
     guess: str = "driven",
+    obstacles: str = "keep_out",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -189,7 +190,16 @@ def ugv_problem(
     ``"polyline"``, the former kind of guess (the route at 0.9 v_max, window
     nodes parked, zero inputs: not dynamically consistent;
     :func:`ugv_guess.polyline_guess`), for comparison.
+
+    ``obstacles``: ``"keep_out"`` (:mod:`keep_out`, the whole path), or
+    ``"sagitta"``, the former transcription for comparison: the ellipses
+    inflated by :func:`obstacle_margin` at ``between_nodes`` points inside
+    every interval, the intervals outside the windows capped in length so
+    that the margin bounds the chord sagitta between the points.
     """
+    if obstacles not in ("keep_out", "sagitta"):
+        raise ValueError(f"ugv_problem: obstacles must be 'keep_out' or 'sagitta', not {obstacles!r}")
+    obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
     if guess == "polyline":
@@ -219,9 +229,19 @@ def ugv_problem(
             u[0],
         ])
 
-    def node_keep_out(ob):  # the node-wise (24), between_nodes = 0
+    # obstacles="sagitta": intervals outside the windows capped at s_cap, and
+    # the ellipses inflated by the largest sagitta between the points.
+    in_window = np.zeros(N, bool)
+    for k1, k2 in layout.windows:
+        in_window[k1:k2] = True
+    free = np.flatnonzero(~in_window)
+    sagitta = obstacle_mode == "sagitta" and between_nodes > 0 and bool(scenario.obstacles)
+    s_cap = max(2.0 * dt_ref, 1.1 * float(np.max(guess.s[free]))) if free.size else np.inf
+    inflate = obstacle_margin(scenario, between_nodes, s_cap) if sagitta else 0.0
+
+    def node_keep_out(ob):  # the node-wise (24), between_nodes = 0; or inflated ("sagitta")
         cth, sth = math.cos(ob.angle), math.sin(ob.angle)
-        a, b = ob.semi_axes
+        a, b = ob.semi_axes + inflate
         cx, cy = ob.center
 
         def fn(x, u, p, c):
@@ -254,6 +274,8 @@ def ugv_problem(
         ]
         for k1, k2 in layout.windows:
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
+        if sagitta and free.size:
+            cons.append(v.s[free] <= s_cap)
         return cons
 
     def cost(v):
@@ -267,7 +289,11 @@ def ugv_problem(
     np.maximum.at(g0, target_rows, lvl)
     guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s, p=np.clip(g0, 0.0, 1.0))
     obstacles: tuple[ptr.NonconvexConstraint, ...] = ()
-    if scenario.obstacles and between_nodes:
+    if sagitta:
+        obstacles = tuple(ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=node_keep_out(ob),
+                                                  between_nodes=between_nodes)
+                          for i, ob in enumerate(scenario.obstacles))
+    elif scenario.obstacles and between_nodes:
         chords = chords or keep_out_chords(guess, v_max)
         obstacles = (keep_out_constraint(scenario.obstacles, L_wb, chords),)
     elif scenario.obstacles:

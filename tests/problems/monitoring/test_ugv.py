@@ -162,3 +162,19 @@ def test_track_for_the_launch_interpolates_the_ugv_to_millimetres(scenario, refe
     p_h, v_h = hermite(times, P, V, dense, xp=np)
     assert np.max(np.linalg.norm(p_h - truth[:, :2], axis=1)) < 0.05
     assert np.max(np.linalg.norm(v_h - v_true, axis=1)) < 0.01
+
+
+def test_the_former_parts_can_be_switched_on_for_comparison(scenario, law) -> None:
+    layout = window_layout(scenario, law)
+    with pytest.raises(ValueError, match="guess must be"):
+        ugv_problem(scenario, law, layout, guess="straight")
+    with pytest.raises(ValueError, match="obstacles must be"):
+        ugv_problem(scenario, law, layout, obstacles="none")
+    former = ugv_problem(scenario, law, layout, guess="polyline", obstacles="sagitta")
+    names = [c.name for c in former.nonconvex_constraints]
+    assert [n for n in names if n.startswith("obstacle")] == ["obstacle_0", "obstacle_1", "obstacle_2"]
+    assert all(c.between_nodes == 7 for c in former.nonconvex_constraints if c.name.startswith("obstacle"))
+    g = former.guess({})
+    assert np.all(g.U == 0.0)  # the polyline guess: zero inputs, not integrated
+    default = ugv_problem(scenario, law, layout)
+    assert default.nonconvex_constraints[0].name == "obstacles"  # one keep-out, per interval
