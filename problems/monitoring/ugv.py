@@ -13,8 +13,8 @@
 
 The rendezvous constraints are convex in (p_k, gamma) and are passed to the
 subproblem as such at the window nodes (vectorized over all window nodes and
-targets). The cost is divided by the guess's duration so that it is O(1);
-that does not move the optimum.
+targets). The cost is written in its own units (seconds): the core
+normalizes it (``ptr.Result.cost_scale``).
 
 Between the nodes (DESIGN.md: intervals are minutes long against the UGV's
 seconds-long dynamics), by default:
@@ -23,22 +23,26 @@ seconds-long dynamics), by default:
   the speed is a quadratic in time whose middle Bernstein coefficient
   ``v_k + s_k a_k / 2`` is bounded to ``[0, v_max]`` (a per-interval
   constraint, linearized in ``(v_k, a_k, s_k)``);
-* the obstacle keep-outs hold at ``BETWEEN_NODES`` points inside every
-  interval on the integrated state, against ellipses inflated by the largest
-  chord sagitta between those points (:func:`obstacle_margin`); intervals
-  outside windows are capped in length so that the margin is bounded;
-* during each window, every target's rendezvous set (20) holds at the same
-  points (``gamma_e`` is the problem's static parameter vector, so these
-  constraints can use it).
+* the obstacle keep-outs hold on the whole path, with
+  :data:`keep_out.MARGIN` metres to spare: each interval's path, integrated
+  in the constraint, is cut into pieces whose chords keep clear of every
+  ellipse by their own bound on the path's distance from the chord
+  (:mod:`problems.monitoring.keep_out` states the guarantee);
+* during each window, every target's rendezvous set (20) holds at
+  ``rendezvous_constraint_points(BETWEEN_NODES)`` points inside every window
+  interval on the integrated state (``gamma_e`` is the problem's static
+  parameter vector, so these constraints can use it).
 
 ``between_nodes=0`` gives the paper's node-wise (24)-(25) for comparison; its
 plans leave the speed bound, the obstacles and the rendezvous sets between
 the nodes.
+
+The guess (:mod:`problems.monitoring.ugv_guess`) drives: it is the bicycle
+integrated under stop-and-go speeds and route-following steering.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -47,8 +51,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import ptr
+from problems.monitoring.keep_out import keep_out_constraint
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario
+from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows, drive_guess, polyline_guess
 
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
 #: keep the turning dynamics accurate to millimetres; a predicted decrease of
@@ -72,98 +78,22 @@ def rendezvous_points(scenario: Scenario, law: RecoveryLaw) -> np.ndarray:
     return np.array([law.common_rendezvous_point(c.targets, scenario.uav.gamma_max)[0] for c in scenario.clusters])
 
 
-def _polyline(scenario: Scenario, points: np.ndarray) -> np.ndarray:
-    """Push every waypoint out of the obstacles, and add a detour point where a
-    straight leg crosses one (one pass per obstacle; enough for convex ellipses
-    that do not overlap)."""
-    def outside(p: np.ndarray, margin: float = 1.15) -> np.ndarray:
-        for ob in scenario.obstacles:
-            lvl = ob.level(p)
-            if lvl < margin**2:
-                p = ob.center + (p - ob.center) * margin / math.sqrt(max(lvl, 1e-12))
-        return p
-
-    path = [points[0]]
-    for a, b in itertools.pairwise(points):
-        for ob in scenario.obstacles:
-            s = np.linspace(0.0, 1.0, 200)[:, None]
-            seg = a + s * (b - a)
-            lvl = ob.level(seg)
-            if lvl.min() < 1.0:
-                mid = seg[int(np.argmin(lvl))]
-                # Go round on the side of the segment's closest point.
-                d = mid - ob.center
-                if np.linalg.norm(d) < 1e-6:
-                    d = np.array([-(b - a)[1], (b - a)[0]])
-                detour = ob.center + d / np.linalg.norm(d) * 1.3 * float(np.max(ob.semi_axes))
-                path.append(outside(detour))
-        path.append(b)
-    return np.array(path)
-
-
 def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
-    """Windows from the scenario, or spread along the guess path by arc length."""
+    """Windows from the scenario, or placed so that every leg between them has
+    intervals for its phases (:func:`ugv_guess.auto_windows`)."""
     rv = rendezvous_points(scenario, law)
     if scenario.clusters[0].window is not None:
         return WindowLayout(tuple(c.window for c in scenario.clusters), rv)
-    N, W = scenario.N, scenario.window_nodes
-    pts = np.vstack([scenario.ugv_start[:2], rv, scenario.ugv_final[:2]])
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    frac = cum[1:-1] / cum[-1]
-    windows, last = [], -1
-    for i, f in enumerate(frac):
-        k1 = round(f * N - (W - 1) / 2)
-        k1 = max(k1, last + 1, 1)
-        k1 = min(k1, N - 1 - (W - 1) - (len(frac) - 1 - i) * W)
-        windows.append((k1, k1 + W - 1))
-        last = k1 + W - 1
-    return WindowLayout(tuple(windows), rv)
+    return WindowLayout(auto_windows(scenario, rv), rv)
 
 
-def ugv_guess(scenario: Scenario, layout: WindowLayout, cruise: float = 0.9) -> ptr.Guess:
-    """A guess from the scenario alone: a polyline start -> each cluster's
-    rendezvous point -> final, around the obstacles; window nodes parked on the
-    rendezvous point for T_min; elsewhere nodes spread by arc length at
-    ``cruise * v_max``."""
-    N = scenario.N
-    v_c = cruise * scenario.ugv_v_max
-    X = np.zeros((N + 1, 4))
-    s = np.zeros(N)
-    anchors = [(0, scenario.ugv_start[:2])]
-    for (k1, k2), p in zip(layout.windows, layout.rendezvous, strict=True):
-        anchors += [(k1, p), (k2, p)]
-    anchors.append((N, scenario.ugv_final[:2]))
-    for (ka, pa), (kb, pb) in itertools.pairwise(anchors):
-        if kb == ka:
-            continue
-        leg = _polyline(scenario, np.array([pa, pb]))
-        seg_len = np.linalg.norm(np.diff(leg, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-        total = cum[-1]
-        for k in range(ka, kb + 1):
-            f = (k - ka) / (kb - ka)
-            d = f * total
-            i = min(int(np.searchsorted(cum, d, side="right")) - 1, len(seg_len) - 1)
-            t = (d - cum[i]) / seg_len[i] if seg_len[i] > 0 else 0.0
-            X[k, :2] = leg[i] + t * (leg[i + 1] - leg[i])
-        if total < 1e-6:  # a window: parked
-            s[ka:kb] = scenario.T_min / (kb - ka) * 1.05
-        else:
-            s[ka:kb] = total / (kb - ka) / v_c
-    # Heading along the path; parked (window) nodes keep the heading they arrived with.
-    heading = np.empty(N + 1)
-    current = float(scenario.ugv_start[2])
-    for k in range(N + 1):
-        d = X[min(k + 1, N), :2] - X[max(k - 1, 0), :2]
-        if np.linalg.norm(d) > 1e-6:
-            current = math.atan2(d[1], d[0])
-        heading[k] = current
-    X[:, 2] = np.unwrap(heading)
-    X[0, 2], X[-1, 2] = scenario.ugv_start[2], scenario.ugv_final[2]
-    moving = np.concatenate([[0.0], np.linalg.norm(np.diff(X[:, :2], axis=0), axis=1) / s])
-    X[:, 3] = np.clip(moving, 0.0, scenario.ugv_v_max)
-    X[0, 3], X[-1, 3] = scenario.ugv_start[3], scenario.ugv_final[3]
-    return ptr.Guess(X=X, U=np.zeros((N + 1, 2)), s=s, p=np.zeros(0))
+def ugv_guess(scenario: Scenario, layout: WindowLayout, law: RecoveryLaw | None = None) -> ptr.Guess:
+    """The guess of :func:`ugv_problem` (:func:`ugv_guess.drive_guess`: stop and
+    go along the route, integrated; ``p`` empty). ``law`` defaults to the
+    scenario's UAV's (:func:`problems.monitoring.reachable.recovery_law`)."""
+    from problems.monitoring.reachable import recovery_law
+
+    return drive_guess(scenario, law or recovery_law(scenario.uav), layout.windows, layout.rendezvous).guess
 
 
 #: Points inside every interval where the continuous-time constraints are
@@ -204,16 +134,31 @@ def rendezvous_rows(
 
 
 def obstacle_margin(scenario: Scenario, between_nodes: int, dt: float) -> float:
-    """Inflation [m] of every obstacle so that the path between two constraint
-    points cannot cut into the true ellipse: a chord of length ``d`` between
-    points outside a convex set of smallest radius of curvature ``rho`` enters
-    it by at most the sagitta ``d^2 / (8 rho)``; ``d`` is the distance driven at
-    ``v_max`` over the longest interval ``dt`` split by the points."""
+    """The former inflation [m] of every obstacle by the largest chord sagitta
+    ``(v_max dt / (M + 1))^2 / (8 rho_min) + 2`` (``ugv_problem`` uses it
+    only with ``obstacles="sagitta"``, for comparison; and
+    ``benchmarks/ipopt_peer.py``'s transcription of the former problem)."""
     if between_nodes == 0 or not scenario.obstacles:
         return 0.0
     d = scenario.ugv_v_max * dt / (between_nodes + 1)
     rho = min(float(np.min(ob.semi_axes) ** 2 / np.max(ob.semi_axes)) for ob in scenario.obstacles)
     return d**2 / (8 * rho) + 2.0
+
+
+#: The keep-outs' pieces are at most this long [m] on the guess's longest
+#: interval (``keep_out_chords``).
+PIECE_LENGTH = 200.0
+
+
+def keep_out_chords(guess: ptr.Guess, v_max: float, lo: int = 8, hi: int = 64) -> int:
+    """Pieces per interval of the keep-outs (:mod:`keep_out`): the guess's
+    longest interval (at ``v_max``) in pieces of ``PIECE_LENGTH``, within
+    ``[lo, hi]``. Their chord deviation ``0.18 l^2 kappa`` is then about a
+    metre where the path is straight and a few where it turns."""
+    longest = float(np.max(guess.s)) * v_max if guess.s.size else 0.0
+    moving = guess.s[np.abs(guess.X[:-1, 3]) + np.abs(guess.X[1:, 3]) > 0]
+    longest = float(np.max(moving)) * v_max if moving.size else longest
+    return int(min(max(math.ceil(longest / PIECE_LENGTH), lo), hi))
 
 
 def ugv_problem(
@@ -222,22 +167,48 @@ def ugv_problem(
     layout: WindowLayout | None = None,
     between_nodes: int = BETWEEN_NODES,
     accel_scale: float | None = None,
+    driven: DrivenGuess | None = None,
+    chords: int | None = None,
+    guess: str = "driven",
+    obstacles: str = "keep_out",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
-    ``between_nodes`` points inside every interval carry the obstacle
-    keep-outs (inflated by :func:`obstacle_margin`) and, inside the windows,
-    the rendezvous sets (20), on the state integrated from the interval's
-    first node; the speed bound holds on whole intervals through its
-    Bernstein coefficient: the constraints then hold along the continuous
-    trajectory, not only at the nodes. ``between_nodes=0`` gives the paper's
-    node-wise (24)-(25), whose plans leave the bounds between the nodes.
+    The obstacle keep-outs hold on the whole path (:mod:`keep_out`, in
+    ``chords`` pieces per interval, default :func:`keep_out_chords`);
+    inside every window interval, ``2 between_nodes + 1`` points
+    (:func:`rendezvous_constraint_points`) carry the rendezvous sets (20),
+    on the state integrated from the interval's first node; the speed
+    bound holds on whole intervals through its Bernstein coefficient: the
+    constraints then hold along the continuous trajectory, not only at the
+    nodes. ``between_nodes=0`` gives the paper's node-wise (24)-(25), whose
+    plans leave the bounds between the nodes.
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
+
+    ``guess``: ``"driven"`` (:func:`ugv_guess.drive_guess`), or
+    ``"polyline"``, the former kind of guess (the route at 0.9 v_max, window
+    nodes parked, zero inputs: not dynamically consistent;
+    :func:`ugv_guess.polyline_guess`), for comparison.
+
+    ``obstacles``: ``"keep_out"`` (:mod:`keep_out`, the whole path), or
+    ``"sagitta"``, the former transcription for comparison: the ellipses
+    inflated by :func:`obstacle_margin` at ``between_nodes`` points inside
+    every interval, the intervals outside the windows capped in length so
+    that the margin bounds the chord sagitta between the points.
     """
+    if obstacles not in ("keep_out", "sagitta"):
+        raise ValueError(f"ugv_problem: obstacles must be 'keep_out' or 'sagitta', not {obstacles!r}")
+    obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
-    guess = ugv_guess(scenario, layout)
+    if guess == "polyline":
+        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
+        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="asked for"))
+    elif guess != "driven":
+        raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")
+    driven = driven or drive_guess(scenario, law, layout.windows, layout.rendezvous)
+    guess = driven.guess
     T_ref = float(np.sum(guess.s))
     gamma_max = scenario.uav.gamma_max
     n_targets = sum(len(c.target_ids) for c in scenario.clusters)
@@ -249,14 +220,6 @@ def ugv_problem(
     # number in these constraints is O(1).
     Le = np.linalg.cholesky(Pe_n)
     dt_ref = T_ref / N
-    # Intervals outside the windows are at most ``s_cap`` long, which bounds
-    # the distance between constraint points and so the obstacles' margin.
-    in_window = np.zeros(N, bool)
-    for k1, k2 in layout.windows:
-        in_window[k1:k2] = True
-    free = np.flatnonzero(~in_window)
-    s_cap = max(2.0 * dt_ref, 1.1 * float(np.max(guess.s[free])))
-    margin = obstacle_margin(scenario, between_nodes, s_cap)
 
     def dynamics(x, u, p, c):
         return jnp.array([
@@ -266,9 +229,19 @@ def ugv_problem(
             u[0],
         ])
 
-    def keep_out(ob):
+    # obstacles="sagitta": intervals outside the windows capped at s_cap, and
+    # the ellipses inflated by the largest sagitta between the points.
+    in_window = np.zeros(N, bool)
+    for k1, k2 in layout.windows:
+        in_window[k1:k2] = True
+    free = np.flatnonzero(~in_window)
+    sagitta = obstacle_mode == "sagitta" and between_nodes > 0 and bool(scenario.obstacles)
+    s_cap = max(2.0 * dt_ref, 1.1 * float(np.max(guess.s[free]))) if free.size else np.inf
+    inflate = obstacle_margin(scenario, between_nodes, s_cap) if sagitta else 0.0
+
+    def node_keep_out(ob):  # the node-wise (24), between_nodes = 0; or inflated ("sagitta")
         cth, sth = math.cos(ob.angle), math.sin(ob.angle)
-        a, b = ob.semi_axes + margin
+        a, b = ob.semi_axes + inflate
         cx, cy = ob.center
 
         def fn(x, u, p, c):
@@ -301,24 +274,31 @@ def ugv_problem(
         ]
         for k1, k2 in layout.windows:
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
-        if between_nodes:
+        if sagitta and free.size:
             cons.append(v.s[free] <= s_cap)
         return cons
 
     def cost(v):
-        return (
-            scenario.w_time * v.tf
-            + scenario.w_input * cp.sum_squares(v.U)
-            + scenario.w_gamma * cp.sum(v.p)
-        ) / T_ref
+        return scenario.w_time * v.tf + scenario.w_input * cp.sum_squares(v.U) + scenario.w_gamma * cp.sum(v.p)
 
-    s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min)
+    s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min, 1.25 * float(np.max(guess.s)))
     v_max = scenario.ugv_v_max
     # The guess's return budgets: the largest level over its window nodes.
     g0 = np.zeros(n_targets)
     lvl = np.einsum("ri,ik,rk->r", guess.X[node_rows, :2] - target_pos, Pe_n, guess.X[node_rows, :2] - target_pos)
     np.maximum.at(g0, target_rows, lvl)
     guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s, p=np.clip(g0, 0.0, 1.0))
+    obstacles: tuple[ptr.NonconvexConstraint, ...] = ()
+    if sagitta:
+        obstacles = tuple(ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=node_keep_out(ob),
+                                                  between_nodes=between_nodes)
+                          for i, ob in enumerate(scenario.obstacles))
+    elif scenario.obstacles and between_nodes:
+        chords = chords or keep_out_chords(guess, v_max)
+        obstacles = (keep_out_constraint(scenario.obstacles, L_wb, chords),)
+    elif scenario.obstacles:
+        obstacles = tuple(ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=node_keep_out(ob))
+                          for i, ob in enumerate(scenario.obstacles))
     continuous: tuple[ptr.NonconvexConstraint, ...] = ()
     if between_nodes:
         continuous = (
@@ -360,14 +340,12 @@ def ugv_problem(
         ),
         p_bounds=(np.zeros(n_targets), np.ones(n_targets)),
         initial_state=scenario.ugv_start,
-        final_state=scenario.ugv_final,
+        # The final heading up to whole turns: the guess's (the scenario's plus
+        # the turns its route makes; the plan checker compares headings modulo 2 pi).
+        final_state=np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]]),
         convex_cost=cost,
         convex_constraints=constraints,
-        nonconvex_constraints=tuple(
-            ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=keep_out(ob), between_nodes=between_nodes)
-            for i, ob in enumerate(scenario.obstacles)
-        )
-        + continuous,
+        nonconvex_constraints=obstacles + continuous,
         time_offset=scenario.T0,
         # Inputs act through intervals of minutes: a steering angle of
         # L / (v_max * dt) already turns the UGV by a radian over one interval,

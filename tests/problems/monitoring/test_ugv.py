@@ -48,7 +48,8 @@ def test_guess_is_sane(scenario, law) -> None:
     layout = window_layout(scenario, law)
     g = ugv_guess(scenario, layout)
     np.testing.assert_allclose(g.X[0], scenario.ugv_start)
-    np.testing.assert_allclose(g.X[-1], scenario.ugv_final)
+    # the guess is integrated (the bicycle under its inputs), its end met to rounding
+    np.testing.assert_allclose(g.X[-1], scenario.ugv_final, atol=1e-6)
     assert np.all(g.s > 0) and np.all((g.X[:, 3] >= 0) & (g.X[:, 3] <= scenario.ugv_v_max))
     for ob in scenario.obstacles:
         assert np.all(ob.level(g.X[:, :2]) > 1.0), "a guess node is inside an obstacle"
@@ -161,3 +162,19 @@ def test_track_for_the_launch_interpolates_the_ugv_to_millimetres(scenario, refe
     p_h, v_h = hermite(times, P, V, dense, xp=np)
     assert np.max(np.linalg.norm(p_h - truth[:, :2], axis=1)) < 0.05
     assert np.max(np.linalg.norm(v_h - v_true, axis=1)) < 0.01
+
+
+def test_the_former_parts_can_be_switched_on_for_comparison(scenario, law) -> None:
+    layout = window_layout(scenario, law)
+    with pytest.raises(ValueError, match="guess must be"):
+        ugv_problem(scenario, law, layout, guess="straight")
+    with pytest.raises(ValueError, match="obstacles must be"):
+        ugv_problem(scenario, law, layout, obstacles="none")
+    former = ugv_problem(scenario, law, layout, guess="polyline", obstacles="sagitta")
+    names = [c.name for c in former.nonconvex_constraints]
+    assert [n for n in names if n.startswith("obstacle")] == ["obstacle_0", "obstacle_1", "obstacle_2"]
+    assert all(c.between_nodes == 7 for c in former.nonconvex_constraints if c.name.startswith("obstacle"))
+    g = former.guess({})
+    assert np.all(g.U == 0.0)  # the polyline guess: zero inputs, not integrated
+    default = ugv_problem(scenario, law, layout)
+    assert default.nonconvex_constraints[0].name == "obstacles"  # one keep-out, per interval
