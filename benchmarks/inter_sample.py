@@ -82,7 +82,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = compare("reference", load_scenario(CASE_STUDY))
     for seed in range(args.seed, args.seed + args.count):
-        rows += compare(f"random-{seed}", random_scenario(seed)[0])
+        rows += compare(f"random-{seed}", random_scenario(seed, style="reference")[0])
     print(summary(rows))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_results(args.out, json.dumps(rows, indent=1))

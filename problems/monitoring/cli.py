@@ -3,7 +3,7 @@
     ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
-    ptr-mission sweep [--count N] [--seed S] [--scheduler ADDRESS] [--workers W] [--out DIR]
+    ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
@@ -19,7 +19,8 @@ Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 ``simulate`` executes the plan (Algorithm 1 steps 5-14) ``--runs`` times with
 an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
 exceeds E_max, 1 otherwise, 2 for unreadable input.
-``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...)
+``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...;
+by default the benchmark seeds ``generate.BENCHMARK_SEEDS``, broad style)
 on Dask and writes DIR/sweep.json; exit 0 when at least 95 % of them are
 planned, converged and pass the check, else 1.
 """
@@ -35,6 +36,7 @@ DEFAULT_OUT = Path("out")
 
 
 def _parser() -> argparse.ArgumentParser:
+    from problems.monitoring.generate import BENCHMARK_SEEDS, STYLES
     from problems.monitoring.uav import CASE_STUDY
 
     parser = argparse.ArgumentParser(
@@ -58,8 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     simulate.add_argument("--out", default=None, help="folder for the energy figure (default: none)")
     sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
-    sweep.add_argument("--count", type=int, default=20, help="number of scenarios (default 20)")
-    sweep.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    sweep.add_argument("--count", type=int, default=len(BENCHMARK_SEEDS),
+                       help=f"number of scenarios (default {len(BENCHMARK_SEEDS)}, the benchmark seeds)")
+    sweep.add_argument("--seed", type=int, default=BENCHMARK_SEEDS.start,
+                       help=f"first seed (default {BENCHMARK_SEEDS.start}, the first benchmark seed)")
+    sweep.add_argument("--style", choices=STYLES, default="broad",
+                       help="random scenario style: broad (default) or reference (shaped like the case study)")
     sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: local)")
     sweep.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     sweep.add_argument("--out", default=str(DEFAULT_OUT), help="folder for sweep.json (default: out)")
@@ -147,14 +153,18 @@ def _check_command(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from problems.monitoring.sweep import format_table, run_sweep, write_json
+    import functools
 
-    if args.count < 1 or args.workers < 1:
-        print(f"ptr-mission: --count and --workers must be >= 1, got {args.count}, {args.workers}", file=sys.stderr)
+    from problems.monitoring.sweep import format_table, plan_and_check, run_sweep, write_json
+
+    if args.count < 1 or args.workers < 1 or args.seed < 0:
+        print(f"ptr-mission: --count and --workers must be >= 1 and --seed >= 0, got {args.count}, {args.workers}, "
+              f"{args.seed}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed, args.seed + args.count))
     result = run_sweep(
         seeds,
+        task=functools.partial(plan_and_check, style=args.style),
         scheduler=args.scheduler,
         workers=args.workers,
         on_row=lambda r: print(f"  seed {r.seed}: {'ok' if r.ok else 'FAILED'} ({r.status}, "

@@ -1,6 +1,6 @@
 """Robustness sweeps: plan and check many random scenarios on Dask.
 
-    ptr-mission sweep --count 20 --seed 0 [--scheduler tcp://host:8786] [--workers 2] [--out DIR]
+    ptr-mission sweep [--count 100 --seed 1000] [--style broad] [--scheduler tcp://host:8786] [--workers 2] [--out DIR]
 
 Each task draws scenario ``seed + i`` with :mod:`problems.monitoring.generate`,
 plans it (Algorithm 1, :func:`problems.monitoring.mission.plan_mission`) and
@@ -49,15 +49,16 @@ class SweepRow:
     attempts: int = 1
 
 
-def plan_and_check(seed: int) -> dict[str, Any]:
-    """Draw, plan and check scenario ``seed`` (a Dask task: returns plain data)."""
+def plan_and_check(seed: int, style: str = "broad") -> dict[str, Any]:
+    """Draw (``generate.random_scenario(seed, style=style)``), plan and check
+    scenario ``seed`` (a Dask task: returns plain data)."""
     from problems.monitoring.check import check_plan
     from problems.monitoring.generate import random_scenario
     from problems.monitoring.mission import plan_mission
     from problems.monitoring.plan_file import plan_dict
 
     t0 = time.perf_counter()
-    scenario, _ = random_scenario(seed)
+    scenario, _ = random_scenario(seed, style=style)
     mission = plan_mission(scenario)
     plan = plan_dict(mission)
     report = check_plan(scenario, plan)

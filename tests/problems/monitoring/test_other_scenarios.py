@@ -1,4 +1,4 @@
-"""Two generated scenarios, unlike the reference one (another cluster count,
+"""Two reference-style generated scenarios, unlike the reference one (another cluster count,
 another obstacle layout), planned end to end and checked independently."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from problems.monitoring.plan_file import plan_dict
     ],
 )
 def test_generated_scenario_is_planned_and_passes_the_check(seed: int, clusters: int, obstacles: int) -> None:
-    scenario, _ = random_scenario(seed)
+    scenario, _ = random_scenario(seed, style="reference")
     assert len(scenario.clusters) == clusters and len(scenario.obstacles) == obstacles
     mission = plan_mission(scenario)
     plan = plan_dict(mission)

@@ -67,13 +67,14 @@ def test_summary_json_is_written_whole(sweep, tmp_path: Path) -> None:
 
 
 def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -> None:
-    """``ptr-mission sweep`` end to end on 4 generated scenarios (seeds
+    """``ptr-mission sweep`` end to end on 4 reference-style generated scenarios (seeds
     1004-1007, 4-6 clusters, with and without obstacles) on a local Dask
     cluster: every one planned, converged and passing the independent check
     (the 100-scenario measurement is a benchmark, see benchmarks/README.md)."""
     from problems.monitoring.cli import main
 
-    code = main(["sweep", "--count", "4", "--seed", "1004", "--workers", "2", "--out", str(tmp_path)])
+    code = main(["sweep", "--count", "4", "--seed", "1004", "--style", "reference", "--workers", "2", "--out",
+                 str(tmp_path)])
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "sweep.json").read_text())
     rows = data["rows"]
