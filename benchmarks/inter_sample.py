@@ -28,21 +28,25 @@ from problems.monitoring.scenario import Scenario, load_scenario
 from problems.monitoring.uav import CASE_STUDY
 
 
-def between_node_excess(scenario: Scenario, law, ugv: UgvPlan, samples: int = 400) -> dict[str, float]:
-    """Worst violations along the integrated path (0 when none)."""
+def between_node_excess(scenario: Scenario, law, ugv: UgvPlan, samples: int = 400) -> dict:
+    """Worst violations along the integrated path (0 when none), and the
+    worst penetration of each obstacle (``obstacle_penetrations_m``).
+    ``ugv`` needs ``t, X, U, windows, gamma`` (a :class:`UgvPlan` or alike)."""
     window_of = {}
     for c, (k1, k2) in zip(scenario.clusters, ugv.windows, strict=True):
         for k in range(k1, k2):
             window_of[k] = c
     pen, speed, rset = 0.0, 0.0, 0.0
+    each = [0.0] * len(scenario.obstacles)
     for k in range(scenario.N):
         sol = integrate_interval(ugv.t, ugv.X, ugv.U, k, scenario.ugv_wheelbase)
         x = sol(np.linspace(ugv.t[k], ugv.t[k + 1], samples)).T
         speed = max(speed, float(np.max(x[:, 3] - scenario.ugv_v_max)), float(np.max(-x[:, 3])))
-        for ob in scenario.obstacles:
+        for i, ob in enumerate(scenario.obstacles):
             inside = x[ob.level(x[:, :2]) < 1.0, :2]
             if inside.size:
-                pen = max(pen, float(np.max(penetration_depth(ob, inside))))
+                each[i] = max(each[i], float(np.max(penetration_depth(ob, inside))))
+                pen = max(pen, each[i])
         if k in window_of:
             c = window_of[k]
             for j, q in zip(c.target_ids, c.targets, strict=True):
@@ -50,7 +54,8 @@ def between_node_excess(scenario: Scenario, law, ugv: UgvPlan, samples: int = 40
                 ve = np.einsum("ni,ij,nj->n", d, law.P_e[:2, :2], d) / max(ugv.gamma[j], 1e-9)
                 vc = np.einsum("ni,ij,nj->n", d, law.P_c[:2, :2], d)
                 rset = max(rset, float(np.max(ve)) - 1.0, float(np.max(vc)) - 1.0)
-    return {"obstacle_penetration_m": pen, "speed_excess_mps": max(speed, 0.0), "rendezvous_excess_rel": max(rset, 0.0)}
+    return {"obstacle_penetration_m": pen, "speed_excess_mps": max(speed, 0.0), "rendezvous_excess_rel": max(rset, 0.0),
+            "obstacle_penetrations_m": each}
 
 
 def compare(name: str, scenario: Scenario) -> list[dict]:

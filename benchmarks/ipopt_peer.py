@@ -54,6 +54,8 @@ class Spec:
     cost; ``cons_ca(V)``: list of ``(expr, lo, hi)``; ``viol_np(Z)``: dict of
     violations (> 0 violated) in the problem's units. ``V``/``Z`` have fields
     ``X, U, s, p, tf`` (CasADi resp. numpy); ``s`` is per interval.
+    ``info``: whatever else a caller of the spec needs (the UGV's scenario,
+    windows and recovery law).
     """
 
     label: str
@@ -67,6 +69,7 @@ class Spec:
     constants: dict = field(default_factory=dict)
     guess: object = None
     optimum: float | None = None
+    info: dict = field(default_factory=dict)
 
 
 class Z:
@@ -292,8 +295,38 @@ def launch_spec() -> Spec:
                 cons_ca=cons, viol_np=viol, constants=constants, guess=guess)
 
 
-def ugv_spec() -> Spec:
-    """The UGV problem (26) of the reference scenario, with its between-node
+@dataclass(frozen=True)
+class UgvTranscription:
+    """How :func:`ugv_spec` writes problem (26) for IPOPT.
+
+    ``between_nodes`` points inside every interval carry the obstacle
+    keep-outs and the speed bound's middle Bernstein coefficient (none of
+    them at 0: the paper's node-wise (24)-(25)); ``rendezvous_points`` points
+    inside every window interval carry the rendezvous sets (20), shrunk by
+    ``rendezvous_margin`` (relative). ``margins``: metres added to each
+    obstacle's semi-axes (``None``: the plugin's chord-sagitta margin,
+    ``ugv.obstacle_margin``, on every obstacle). ``cap_free_intervals``: the
+    plugin's cap ``s_cap`` on the intervals outside windows."""
+
+    between_nodes: int
+    rendezvous_points: int
+    rendezvous_margin: float
+    margins: tuple[float, ...] | None
+    cap_free_intervals: bool
+
+    @classmethod
+    def plugin(cls, between_nodes: int | None = None) -> UgvTranscription:
+        """Exactly what ``problems.monitoring.ugv.ugv_problem(between_nodes=...)`` gives PTR."""
+        from problems.monitoring import ugv as ugv_mod
+
+        M = ugv_mod.BETWEEN_NODES if between_nodes is None else between_nodes
+        return cls(M, ugv_mod.rendezvous_constraint_points(M), ugv_mod.RENDEZVOUS_MARGIN if M else 0.0,
+                   None if M else (), bool(M))
+
+
+def ugv_spec(scenario=None, transcription: UgvTranscription | None = None, guess=None) -> Spec:
+    """Problem (26) of ``scenario`` (default: the reference one) as
+    ``transcription`` says (default: the plugin's, with its between-node
     constraints: the obstacle keep-outs at ``BETWEEN_NODES`` points of every
     interval and, inside the windows, the rendezvous sets at
     ``rendezvous_constraint_points(BETWEEN_NODES)`` points (on the flow
@@ -301,7 +334,9 @@ def ugv_spec() -> Spec:
     ``ptr.integrate.foh_flow_points``), the speed bound on whole intervals
     (its Bernstein coefficient) and every convex constraint of
     ``problems.monitoring.ugv.ugv_problem``, whose derived numbers are
-    recomputed here the same way."""
+    recomputed here the same way). The windows are the plugin's
+    (``ugv.window_layout``: the scenario's, or placed by it), the initial
+    guess the plugin's unless ``guess`` is given."""
     import casadi as ca
     import jax
     import jax.numpy as jnp
@@ -312,14 +347,16 @@ def ugv_spec() -> Spec:
     from problems.monitoring.uav import CASE_STUDY
     from ptr.integrate import foh_flow_points
 
-    sc = load_scenario(CASE_STUDY)
+    sc = scenario if scenario is not None else load_scenario(CASE_STUDY)
+    tr = transcription or UgvTranscription.plugin()
     law = recovery_law(sc.uav)
     layout = ugv_mod.window_layout(sc, law)
-    M = ugv_mod.BETWEEN_NODES
+    M, MR = tr.between_nodes, tr.rendezvous_points
     pb = ugv_mod.ugv_problem(sc, law, layout, between_nodes=M)
     N, L_wb, v_max = sc.N, sc.ugv_wheelbase, sc.ugv_v_max
-    guess = pb.guess({})
-    T_ref = float(np.sum(ugv_mod.ugv_guess(sc, layout).s))
+    guess = guess if guess is not None else pb.guess({})
+    plugin_guess = ugv_mod.ugv_guess(sc, layout)
+    T_ref = float(np.sum(plugin_guess.s))
     gamma_max = sc.uav.gamma_max
     node_rows, target_rows, target_pos = ugv_mod.rendezvous_rows(sc, layout.windows)
     Pc, Pe_n = law.P_c[:2, :2], law.P_e[:2, :2] / gamma_max
@@ -327,11 +364,15 @@ def ugv_spec() -> Spec:
     for k1, k2 in layout.windows:
         in_window[k1:k2] = True
     free = np.flatnonzero(~in_window)
-    s_cap = max(2.0 * T_ref / N, 1.1 * float(np.max(ugv_mod.ugv_guess(sc, layout).s[free])))
-    margin = ugv_mod.obstacle_margin(sc, M, s_cap)
-    shrink = 1.0 - ugv_mod.RENDEZVOUS_MARGIN
+    s_cap = max(2.0 * T_ref / N, 1.1 * float(np.max(plugin_guess.s[free])))
+    if tr.margins is None:
+        margins = [ugv_mod.obstacle_margin(sc, M, s_cap)] * len(sc.obstacles)
+    else:
+        margins = list(tr.margins) + [0.0] * (len(sc.obstacles) - len(tr.margins))
+    shrink = 1.0 - tr.rendezvous_margin
     substeps = ugv_mod.UGV_SETTINGS.rk4_substeps
-    obstacles = [(math.cos(ob.angle), math.sin(ob.angle), *(ob.semi_axes + margin), *ob.center) for ob in sc.obstacles]
+    obstacles = [(math.cos(ob.angle), math.sin(ob.angle), *(ob.semi_axes + m), *ob.center)
+                 for ob, m in zip(sc.obstacles, margins, strict=True)]
 
     def f(x, u, p):
         return ca.vertcat(x[3] * ca.cos(x[2]), x[3] * ca.sin(x[2]), x[3] * ca.tan(u[1]) / L_wb, u[0])
@@ -344,7 +385,7 @@ def ugv_spec() -> Spec:
     # the states at the M points of every interval, as foh_flow_points
     xs, u0s, u1s, ss = ca.SX.sym("x", 4), ca.SX.sym("u0", 2), ca.SX.sym("u1", 2), ca.SX.sym("s")
 
-    def flow_points(m_points: int):
+    def flow_points(m_points: int, intervals: int):
         per = max(2, -(-substeps // (m_points + 1)))
         h = 1.0 / ((m_points + 1) * per)
         x, pts, i = xs, [], 0
@@ -359,11 +400,12 @@ def ugv_spec() -> Spec:
                 x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
                 i += 1
             pts.append(x)
-        return ca.Function("points", [xs, u0s, u1s, ss], [ca.horzcat(*pts)]).map(N)
+        return ca.Function("points", [xs, u0s, u1s, ss], [ca.horzcat(*pts)]).map(intervals)
 
-    # the obstacles at M points, the rendezvous sets at the plugin's denser MR
-    MR = ugv_mod.rendezvous_constraint_points(M)
-    points, points_r = flow_points(M), flow_points(MR)
+    # the obstacles at M points of every interval, the rendezvous sets at MR points of the window intervals
+    window_k = [k for k1, k2 in layout.windows for k in range(k1, k2)]
+    points = flow_points(M, N) if M and obstacles else None
+    points_r = flow_points(MR, len(window_k)) if MR else None
 
     def cons(V):
         X, U, s, p = V.X, V.U, V.s, V.p
@@ -374,54 +416,63 @@ def ugv_spec() -> Spec:
             out.append((ca.mtimes([d.T, Pe_n, d]) - p[j], -np.inf, 0.0))
         for k1, k2 in layout.windows:
             out.append((ca.sum1(s[k1:k2]) - sc.T_min, 0.0, np.inf))
-        out.append((s[[int(k) for k in free]] - s_cap, -np.inf, 0.0))
+        if tr.cap_free_intervals:
+            out.append((s[[int(k) for k in free]] - s_cap, -np.inf, 0.0))
         for ob in obstacles:
             out.append((keep_out(X[:, 0], X[:, 1], ob), -np.inf, 0.0))
-        P = points(X[:-1, :].T, U[:-1, :].T, U[1:, :].T, s.T)  # [4, N * M], interval-major
-        for ob in obstacles:
-            out.append((keep_out(P[0, :], P[1, :], ob), -np.inf, 0.0))
-        out.append(((X[:-1, 3] + 0.5 * s * U[:-1, 0] - v_max) / v_max, -np.inf, 0.0))
-        out.append(((-X[:-1, 3] - 0.5 * s * U[:-1, 0]) / v_max, -np.inf, 0.0))
-        PR = points_r(X[:-1, :].T, U[:-1, :].T, U[1:, :].T, s.T)  # [4, N * MR]
-        for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
-            for k in range(k1, k2):
-                for m in range(MR):
-                    y = PR[0:2, k * MR + m]
-                    for q, j in zip(c.targets, c.target_ids, strict=True):
-                        d = y - q
-                        out.append((ca.mtimes([d.T, Pc, d]) - shrink, -np.inf, 0.0))
-                        out.append((ca.mtimes([d.T, Pe_n, d]) - shrink * p[j], -np.inf, 0.0))
+        if points is not None:
+            P = points(X[:-1, :].T, U[:-1, :].T, U[1:, :].T, s.T)  # [4, N * M], interval-major
+            for ob in obstacles:
+                out.append((keep_out(P[0, :], P[1, :], ob), -np.inf, 0.0))
+        if M:
+            out.append(((X[:-1, 3] + 0.5 * s * U[:-1, 0] - v_max) / v_max, -np.inf, 0.0))
+            out.append(((-X[:-1, 3] - 0.5 * s * U[:-1, 0]) / v_max, -np.inf, 0.0))
+        if MR:
+            wk = window_k
+            PR = points_r(X[wk, :].T, U[wk, :].T, U[[k + 1 for k in wk], :].T, s[wk].T)  # [4, len(wk) * MR]
+            for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
+                for k in range(k1, k2):
+                    for m in range(MR):
+                        y = PR[0:2, wk.index(k) * MR + m]
+                        for q, j in zip(c.targets, c.target_ids, strict=True):
+                            d = y - q
+                            out.append((ca.mtimes([d.T, Pc, d]) - shrink, -np.inf, 0.0))
+                            out.append((ca.mtimes([d.T, Pe_n, d]) - shrink * p[j], -np.inf, 0.0))
         return out
 
     def numpy_points(m_points: int):
         return jax.jit(jax.vmap(lambda x, u0, u1, s_: foh_flow_points(
             pb.dynamics, x, u0, u1, s_, jnp.zeros(0), {}, substeps, m_points)))
 
-    pts_np, pts_r_np = numpy_points(M), numpy_points(MR)
+    pts_np = numpy_points(M) if M else None
+    pts_r_np = numpy_points(MR) if MR else None
 
     def viol(Z):
         X, U, s, p = Z.X, Z.U, Z.s, Z.p
         D = X[node_rows, 0:2] - target_pos
         out = {"rendezvous_c": float(np.max(np.einsum("ri,ij,rj->r", D, Pc, D) - 1.0)),
                "rendezvous_e": float(np.max(np.einsum("ri,ij,rj->r", D, Pe_n, D) - p[target_rows])),
-               "window_T_min": float(max(sc.T_min - np.sum(s[k1:k2]) for k1, k2 in layout.windows)),
-               "s_cap": float(np.max(s[free] - s_cap))}
-        P = np.asarray(pts_np(X[:-1], U[:-1], U[1:], s))  # [N, M, 4]
+               "window_T_min": float(max(sc.T_min - np.sum(s[k1:k2]) for k1, k2 in layout.windows))}
+        if tr.cap_free_intervals:
+            out["s_cap"] = float(np.max(s[free] - s_cap))
         ko = [keep_out(X[:, 0], X[:, 1], ob) for ob in obstacles]
-        ko += [keep_out(P[..., 0], P[..., 1], ob) for ob in obstacles]
+        if M:
+            P = np.asarray(pts_np(X[:-1], U[:-1], U[1:], s))  # [N, M, 4]
+            ko += [keep_out(P[..., 0], P[..., 1], ob) for ob in obstacles]
+            mid = X[:-1, 3] + 0.5 * s * U[:-1, 0]  # the middle Bernstein coefficient of the speed
+            out["speed_between"] = float(max(np.max(mid - v_max), np.max(-mid)))
         out["obstacles"] = float(max(np.max(v) for v in ko)) if ko else 0.0
-        mid = X[:-1, 3] + 0.5 * s * U[:-1, 0]  # the middle Bernstein coefficient of the speed
-        out["speed_between"] = float(max(np.max(mid - v_max), np.max(-mid)))
-        worst = -np.inf
-        P = np.asarray(pts_r_np(X[:-1], U[:-1], U[1:], s))  # [N, MR, 4]
-        for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
-            q = np.asarray(c.targets)
-            ids = np.asarray(c.target_ids)
-            for k in range(k1, k2):
-                d = P[k][:, None, 0:2] - q[None]
-                worst = max(worst, float(np.max(np.einsum("mji,ik,mjk->mj", d, Pc, d) - shrink)),
-                            float(np.max(np.einsum("mji,ik,mjk->mj", d, Pe_n, d) - shrink * p[ids][None])))
-        out["rendezvous_between"] = worst
+        if MR:
+            worst = -np.inf
+            P = np.asarray(pts_r_np(X[:-1], U[:-1], U[1:], s))  # [N, MR, 4]
+            for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
+                q = np.asarray(c.targets)
+                ids = np.asarray(c.target_ids)
+                for k in range(k1, k2):
+                    d = P[k][:, None, 0:2] - q[None]
+                    worst = max(worst, float(np.max(np.einsum("mji,ik,mjk->mj", d, Pc, d) - shrink)),
+                                float(np.max(np.einsum("mji,ik,mjk->mj", d, Pe_n, d) - shrink * p[ids][None])))
+            out["rendezvous_between"] = worst
         return out
 
     def cost_ca(V):
@@ -430,9 +481,10 @@ def ugv_spec() -> Spec:
     def cost_np(Z):
         return float((sc.w_time * Z.tf + sc.w_input * np.sum(Z.U**2) + sc.w_gamma * np.sum(Z.p)) / T_ref)
 
-    return Spec(f"UGV (26), reference scenario, {M} points between nodes ({MR} in the windows)", pb,
-                ugv_mod.UGV_SETTINGS, f, cost_ca, cost_np,
-                cons_ca=cons, viol_np=viol, guess=guess)
+    where = "reference scenario" if scenario is None else sc.name
+    how = (f"{M} points between nodes ({MR} in the windows)" if M else "node-wise")
+    return Spec(f"UGV (26), {where}, {how}", pb, ugv_mod.UGV_SETTINGS, f, cost_ca, cost_np,
+                cons_ca=cons, viol_np=viol, guess=guess, info={"scenario": sc, "layout": layout, "law": law})
 
 
 # -- the generic transcription ------------------------------------------------------------------------------------
@@ -441,7 +493,11 @@ class _V:
     pass
 
 
-def transcribe(spec: Spec, substeps: int):
+#: IPOPT's options for every solve here (``transcribe``'s ``ipopt_options`` add to them).
+IPOPT_OPTIONS = {"print_level": 0, "max_iter": 3000, "sb": "yes"}
+
+
+def transcribe(spec: Spec, substeps: int, ipopt_options: dict | None = None):
     """The CasADi Opti NLP of ``spec``'s problem; returns (opti, variables, guess)."""
     import casadi as ca
 
@@ -530,7 +586,7 @@ def transcribe(spec: Spec, substeps: int):
         opti.set_initial(p, guess.p)
     if s_var is not None:
         opti.set_initial(s_var, guess.s if mode is ptr.TimeMode.FREE_PER_INTERVAL else float(np.mean(guess.s)))
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "sb": "yes"})
+    opti.solver("ipopt", {"print_time": False}, {**IPOPT_OPTIONS, **(ipopt_options or {})})
     return opti, (X, U, s, p), guess
 
 
@@ -586,10 +642,22 @@ def check(spec: Spec, sol: Z, substeps: int) -> dict:
 
 # -- runs -------------------------------------------------------------------------------------------------------------
 
-def run_ipopt(spec: Spec) -> dict:
+#: IPOPT's options for a start from a solution of a problem of the same shape (with its multipliers).
+WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
+                      "warm_start_mult_bound_push": 1e-9, "warm_start_slack_bound_push": 1e-9}
+
+
+def solve_ipopt(spec: Spec, ipopt_options: dict | None = None, lam_g: np.ndarray | None = None) -> tuple[Z, dict]:
+    """Transcribe ``spec`` and solve it with IPOPT from its guess: the answer
+    (the last iterate when IPOPT fails) and IPOPT's status, success,
+    iterations, build / solve seconds and constraint multipliers
+    (``lam_g``). ``lam_g``: multipliers to start from (an earlier answer's of
+    an NLP with the same constraints; with :data:`WARM_START_OPTIONS`)."""
     substeps = spec.settings.rk4_substeps
     t0 = time.perf_counter()
-    opti, (X, U, s, p), _ = transcribe(spec, substeps)
+    opti, (X, U, s, p), _ = transcribe(spec, substeps, ipopt_options)
+    if lam_g is not None:
+        opti.set_initial(opti.lam_g, lam_g)
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
@@ -604,9 +672,16 @@ def run_ipopt(spec: Spec) -> dict:
     pb = spec.problem
     Zs = Z(np.reshape(val(X), (pb.N + 1, pb.nx)), np.reshape(val(U), (pb.N + 1, pb.nu)),
            np.reshape(val(s), (pb.N,)), np.reshape(val(p), (pb.n_params,)) if pb.n_params else np.zeros(0))
-    return {"status": stats.get("return_status"), "success": ok and bool(stats.get("success")),
-            "iterations": int(stats.get("iter_count", -1)), "build_s": t_build, "solve_s": wall,
-            "ipopt_s": float(stats.get("t_wall_total", float("nan"))), **check(spec, Zs, substeps)}
+    return Zs, {"status": stats.get("return_status"), "success": ok and bool(stats.get("success")),
+                "iterations": int(stats.get("iter_count", -1)), "build_s": t_build, "solve_s": wall,
+                "ipopt_s": float(stats.get("t_wall_total", float("nan"))),
+                "lam_g": np.asarray(sol.value(opti.lam_g), float).ravel()}
+
+
+def run_ipopt(spec: Spec) -> dict:
+    Zs, info = solve_ipopt(spec)
+    info.pop("lam_g")
+    return {**info, **check(spec, Zs, spec.settings.rk4_substeps)}
 
 
 def run_ptr(spec: Spec, repeats: int) -> dict:

@@ -1,0 +1,210 @@
+"""The mission planner on generated scenarios, beside IPOPT's certificate of
+each scenario's UGV problem.
+
+    python -m benchmarks.mission_sweep --seeds 1000:1030 [--style broad] [--workers 2] [--no-ipopt]
+        [--out benchmarks/results/mission_sweep.json]
+
+One task per seed (``generate.random_scenario(seed, style=...)``; the
+benchmark seeds are ``generate.BENCHMARK_SEEDS``), on at most two spawned
+processes:
+
+1. **UGV plan**: ``mission.plan_ugv(scenario, law)`` with its shipped
+   settings (``ugv.UGV_SETTINGS`` and the restart ladder
+   ``ugv.UGV_W_TR_LADDER``): status, starts, PTR iterations over every
+   start (and per start), PTR seconds over every start (compilation
+   excluded, as ``UgvPlan.solve_s``), compile seconds, T_f.
+2. **Mission and check**: the rest of ``mission.plan_mission`` on that UGV
+   plan (``plan_sorties``, the same steps ``plan_mission`` runs after
+   ``plan_ugv``, without solving the UGV again), the plan file
+   (``plan_file.plan_dict``) and the independent check
+   (``check.check_plan``), as ``ptr-mission sweep`` does
+   (``sweep.plan_and_check``); ``ok`` = converged and the check passed. When
+   the UGV did not converge the plan cannot be ``ok``, and this step is
+   skipped (``check`` = ``skipped``).
+3. **Certificate** (needs ``casadi``; ``--no-ipopt`` skips it):
+   ``benchmarks.ipopt_certify.certify(scenario)``: whether (26) is feasible
+   along the continuous trajectory, its T_f, and IPOPT's T_f on PTR's own
+   NLP (the same transcription, inflation and margins included).
+
+Writes the rows as JSON and the table (``markdown_table``) as markdown beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import os
+import statistics
+import time
+from pathlib import Path
+
+from benchmarks._results import write_results
+from benchmarks._seeds import map_seeds, parse_seeds
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_seed(seed: int, style: str = "broad", ipopt: bool = True) -> dict:
+    """Steps 1-3 of the module docstring for one seed (a worker task: plain data)."""
+    from problems.monitoring.check import check_plan
+    from problems.monitoring.generate import random_scenario
+    from problems.monitoring.mission import Mission, plan_sorties, plan_ugv
+    from problems.monitoring.plan_file import plan_dict
+    from problems.monitoring.reachable import recovery_law
+
+    scenario, _ = random_scenario(seed, style=style)
+    row: dict = {
+        "seed": seed, "name": scenario.name, "clusters": len(scenario.clusters), "targets": len(scenario.targets),
+        "obstacles": len(scenario.obstacles), "N": scenario.N, "window_nodes": scenario.window_nodes,
+        "T0": scenario.T0, "explicit_windows": scenario.clusters[0].window is not None,
+    }
+    t0 = time.perf_counter()
+    law = recovery_law(scenario.uav)
+    t1 = time.perf_counter()
+    ugv = plan_ugv(scenario, law)
+    t2 = time.perf_counter()
+    attempts = ugv.attempts or (ugv.result,)
+    row.update(
+        ugv_status=ugv.result.status.label, converged=bool(ugv.result.converged), starts=len(attempts),
+        iterations=int(ugv.iterations), iterations_per_start=[int(r.iterations) for r in attempts],
+        ugv_s=float(ugv.solve_s), compile_s=float(ugv.compile_s), T_f=float(ugv.t[-1]),
+        message=str(ugv.result.message),
+    )
+    if ugv.result.converged:
+        sorties = plan_sorties(scenario, law, ugv)
+        t3 = time.perf_counter()
+        mission = Mission(scenario, law, ugv, sorties,
+                          {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0})
+        plan = plan_dict(mission)
+        report = check_plan(scenario, plan)
+        row.update(check="ok" if report.ok else "FAIL", violations=len(report.violations),
+                   ok=plan["status"] == "converged" and report.ok, sorties_s=t3 - t2,
+                   check_s=time.perf_counter() - t3,
+                   check_errors="; ".join(v.message for v in report.violations[:3]))
+    else:
+        row.update(check="skipped", violations=0, ok=False, sorties_s=math.nan, check_s=math.nan, check_errors="")
+    if ipopt:
+        from benchmarks.ipopt_certify import certify
+
+        cert = certify(scenario)
+        row.update(ipopt_status=cert.status, ipopt_T_f=cert.T_f, ipopt_T_f_plugin=cert.T_f_plugin,
+                   ipopt_s=cert.seconds, ipopt_message=cert.message)
+    return row
+
+
+def _median(values: list[float]) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return statistics.median(values) if values else math.nan
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """One line per scenario, then a summary: pass rate, failures, iterations, times, certificates."""
+    head = ("| seed | clu | tgt | obs | N | W | T0 | win | UGV status | starts | iterations | UGV s | T_f [s] | check "
+            "| IPOPT | T_f IPOPT (26) [s] | T_f IPOPT, PTR's NLP [s] | IPOPT s |")
+    lines = [head, "|" + "---:|" * 6 + "---:|---|---|---:|---:|---:|---:|---|---|---:|---:|---:|"]
+    done = [r for r in rows if "error" not in r]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['seed']} | error: {r['error'][:150]} |")
+            continue
+        its = "+".join(str(i) for i in r["iterations_per_start"])
+        lines.append(
+            f"| {r['seed']} | {r['clusters']} | {r['targets']} | {r['obstacles']} | {r['N']} | {r['window_nodes']} "
+            f"| {r['T0']:g} | {'given' if r['explicit_windows'] else 'placed'} | {r['ugv_status']} | {r['starts']} "
+            f"| {its} | {r['ugv_s']:.1f} | {r['T_f']:.1f} | {r['check']} | {r.get('ipopt_status', '-')} "
+            f"| {r.get('ipopt_T_f', math.nan):.1f} | {r.get('ipopt_T_f_plugin', math.nan):.1f} "
+            f"| {r.get('ipopt_s', math.nan):.1f} |")
+    ok = [r for r in done if r["ok"]]
+    conv = [r for r in done if r["converged"]]
+    first = [r for r in done if r["converged"] and r["starts"] == 1]
+    failed = [r for r in done if not r["ok"]]
+    lines += ["", f"**{len(ok)}/{len(rows)} planned, converged and passed the check** "
+              f"({len(conv)} converged, {len(first)} of them from the first start; "
+              f"{len(rows) - len(done)} tasks raised)."]
+    if failed:
+        lines.append("Failures: " + ", ".join(
+            f"{r['seed']} ({r['ugv_status']}" + (f", check {r['check']}" if r["converged"] else "")
+            + (f", IPOPT {r['ipopt_status']}" if "ipopt_status" in r else "") + ")" for r in failed) + ".")
+    if conv:
+        its = [r["iterations"] for r in conv]
+        secs = [r["ugv_s"] for r in conv]
+        lines.append(f"UGV iterations (converged, all starts): median {statistics.median(its):.0f}, "
+                     f"min {min(its)}, max {max(its)}; UGV PTR seconds: median {statistics.median(secs):.1f}, "
+                     f"max {max(secs):.1f}.")
+    all_secs = [r["ugv_s"] for r in done]
+    if all_secs:
+        lines.append(f"UGV PTR seconds over every scenario: median {_median(all_secs):.1f}, max {max(all_secs):.1f}.")
+    certs = [r for r in done if "ipopt_status" in r]
+    if certs:
+        cont = [r for r in certs if r["ipopt_status"] == "continuous"]
+        plug = [r for r in certs if math.isfinite(r["ipopt_T_f_plugin"])]
+        fail_cert = [r for r in failed if r.get("ipopt_status") == "continuous"]
+        gaps = [(r["T_f"] - r["T0"]) / (r["ipopt_T_f_plugin"] - r["T0"]) - 1.0 for r in ok
+                if math.isfinite(r.get("ipopt_T_f_plugin", math.nan))]
+        infl = [(r["ipopt_T_f_plugin"] - r["T0"]) / (r["ipopt_T_f"] - r["T0"]) - 1.0 for r in cont
+                if math.isfinite(r["ipopt_T_f_plugin"])]
+        lines.append(
+            f"IPOPT: (26) certified feasible along the continuous trajectory on {len(cont)}/{len(certs)} "
+            f"(of the {len(failed)} PTR failures: {len(fail_cert)}); PTR's own NLP solved on {len(plug)}/{len(certs)}; "
+            f"median {_median([r['ipopt_s'] for r in certs]):.1f} s per scenario.")
+        if gaps:
+            lines.append(f"T_f of PTR's passing plans against IPOPT's on the same NLP (durations): median "
+                         f"{100 * statistics.median(gaps):+.2f} %, range {100 * min(gaps):+.2f} % to "
+                         f"{100 * max(gaps):+.2f} %.")
+        if infl:
+            lines.append(f"IPOPT's T_f on PTR's NLP against (26) without the plugin's inflation and margins: median "
+                         f"{100 * statistics.median(infl):+.2f} %, max {100 * max(infl):+.2f} %.")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    from problems.monitoring.generate import BENCHMARK_SEEDS, STYLES
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    default = f"{BENCHMARK_SEEDS.start}:{BENCHMARK_SEEDS.start + 30}"
+    parser.add_argument("--seeds", default=default, help=f"A:B (A <= seed < B) or A,B,C (default {default})")
+    parser.add_argument("--style", choices=STYLES, default="broad")
+    parser.add_argument("--workers", type=int, default=2, help="processes (at most 2, the default)")
+    parser.add_argument("--no-ipopt", action="store_true", help="skip IPOPT's certificates")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/mission_sweep.json")
+    args = parser.parse_args()
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError as err:
+        parser.error(str(err))
+    ipopt = not args.no_ipopt and importlib.util.find_spec("casadi") is not None
+    if not args.no_ipopt and not ipopt:
+        print("casadi is not installed (the 'peers' extra): no IPOPT certificates")
+    t0 = time.perf_counter()
+    seen: list[dict] = []
+
+    def progress(r: dict) -> None:
+        seen.append(r)  # kept as they come, so that a long run interrupted keeps its rows
+        write_results(args.out.with_suffix(".partial.json"), json.dumps(seen, indent=1, default=float))
+        if "error" in r:
+            print(f"  seed {r['seed']}: error {r['error'][:200]}", flush=True)
+        else:
+            print(f"  seed {r['seed']}: {'ok' if r['ok'] else 'FAILED'} ({r['ugv_status']}, {r['iterations']} "
+                  f"iterations over {r['starts']} starts, {r['ugv_s']:.0f} s; check {r['check']}"
+                  + (f"; IPOPT {r['ipopt_status']}, {r['ipopt_s']:.0f} s" if "ipopt_status" in r else "") + ")",
+                  flush=True)
+
+    rows = map_seeds(run_seed, seeds, args.workers, on_row=progress, style=args.style, ipopt=ipopt)
+    wall = time.perf_counter() - t0
+    table = markdown_table(rows)
+    command = (f"python -m benchmarks.mission_sweep --seeds {args.seeds} --style {args.style} --workers {args.workers}"
+               + ("" if ipopt else " --no-ipopt"))
+    table += f"\n\n(`{command}`: {wall:.0f} s wall on {min(2, args.workers)} processes.)"
+    print(table)
+    payload = {"command": command, "ipopt": ipopt, "machine_cores": os.cpu_count(), "workers": min(2, args.workers),
+               "wall_s": wall, "rows": rows}
+    write_results(args.out, json.dumps(payload, indent=1, default=float))
+    write_results(args.out.with_suffix(".md"), table + "\n")
+    args.out.with_suffix(".partial.json").unlink(missing_ok=True)
+    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""The mission sweep benchmark's machinery (seed ranges, the process pool,
+the table), without planning: fast."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from benchmarks._seeds import map_seeds, parse_seeds
+from benchmarks.mission_sweep import markdown_table
+
+
+def test_seed_ranges_parse_and_bad_ones_are_named() -> None:
+    assert parse_seeds("1000:1003") == [1000, 1001, 1002]
+    assert parse_seeds("4, 9,12") == [4, 9, 12]
+    for bad in ("a:b", "5:5", "-2:3", ""):
+        with pytest.raises(ValueError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def _task(seed: int, scale: int = 1) -> dict:
+    if seed == 2:
+        raise RuntimeError("scenario 2 broke")
+    return {"seed": seed, "value": seed * scale}
+
+
+def test_map_seeds_keeps_seed_order_and_reports_a_raising_task() -> None:
+    seen = []
+    rows = map_seeds(_task, [3, 2, 1], workers=1, on_row=seen.append, scale=10)
+    assert [r["seed"] for r in rows] == [3, 2, 1] and len(seen) == 3
+    assert rows[0]["value"] == 30 and rows[2]["value"] == 10
+    assert "scenario 2 broke" in rows[1]["error"]
+
+
+def _row(seed, ok, converged, starts, its, ipopt="continuous", tf=5000.0, tf_ipopt=4900.0, tf_plugin=4950.0):
+    return {"seed": seed, "clusters": 3, "targets": 7, "obstacles": 2, "N": 30, "window_nodes": 3, "T0": 100.0,
+            "explicit_windows": False, "ugv_status": "converged" if converged else "stalled", "converged": converged,
+            "starts": starts, "iterations": sum(its), "iterations_per_start": its, "ugv_s": 0.1 * sum(its),
+            "T_f": tf, "check": ("ok" if ok else "FAIL") if converged else "skipped", "ok": ok,
+            "ipopt_status": ipopt, "ipopt_T_f": tf_ipopt if ipopt == "continuous" else math.nan,
+            "ipopt_T_f_plugin": tf_plugin, "ipopt_s": 30.0}
+
+
+def test_table_counts_passes_failures_and_certificates() -> None:
+    rows = [_row(1, True, True, 1, [100]), _row(2, False, False, 3, [50, 800, 40]),
+            _row(3, True, True, 2, [60, 200]), _row(4, False, True, 1, [90], ipopt="failed", tf_plugin=math.nan),
+            {"seed": 5, "error": "RuntimeError: boom"}]
+    table = markdown_table(rows)
+    assert "**2/5 planned, converged and passed the check** (3 converged, 2 of them from the first start; " \
+           "1 tasks raised)" in table
+    assert "Failures: 2 (stalled, IPOPT continuous), 4 (converged, check FAIL, IPOPT failed), 5" not in table
+    assert "Failures: 2 (stalled, IPOPT continuous), 4 (converged, check FAIL, IPOPT failed)." in table
+    assert "| 2 | 3 | 7 | 2 | 30 | 3 | 100 | placed | stalled | 3 | 50+800+40 |" in table
+    assert "median 100, min 90, max 260" in table  # converged: 100, 260, 90
+    assert "certified feasible along the continuous trajectory on 3/4 (of the 2 PTR failures: 1)" in table
+    assert "PTR's own NLP solved on 3/4" in table
+    # seeds 1 and 3 pass: (5000 - 100) / (4950 - 100) - 1 = +1.03 %
+    assert "median +1.03 %" in table
+    assert "| 5 | error: RuntimeError: boom |" in table
