@@ -32,7 +32,8 @@ cost (26a). Two of them are solved, every IPOPT solve limited to
    rendezvous sets at ``2 between_nodes + 1`` points of every window
    interval) but no inflation and no shrinking, warm-started from step 1's
    answer and multipliers (same constraints, other numbers: IPOPT's
-   ``warm_start_init_point``), or, when step 1 failed, from the same starts.
+   ``warm_start_init_point``), or, when step 1 failed, from its first two
+   starts.
 3. **Dense re-check** of step 2's answer, outside both solvers: every
    interval re-integrated from its node with SciPy (DOP853,
    ``problems.monitoring.mission.integrate_interval``) and sampled at 400
@@ -43,13 +44,21 @@ cost (26a). Two of them are solved, every IPOPT solve limited to
    plan checker's slacks), and the transcription's own constraints
    recomputed from the nodes (``ipopt_peer.check``) within 1e-6. When an
    obstacle is cut between the points it is inflated by what the path cut
-   plus 2 m (the rendezvous sets shrunk by twice their excess) and step 2 is
-   solved again, warm, up to ``refinements`` times.
+   plus 2 m, and when the path leaves a rendezvous set R_c between the
+   points the sets are shrunk by twice that excess (up to 5 %); step 2 is
+   solved again, warm, up to ``refinements`` times. The return budgets
+   gamma_e^(j) are first raised to the largest energy level
+   ``(p - p_m)' P_e (p - p_m)`` the dense path reaches in their window (at
+   most gamma_max), as ``mission.return_budgets`` raises them to their
+   nodes': the plan with those budgets meets (20) along the path, and its
+   cost (26a) is recomputed with them.
 
 Status: ``continuous`` when step 3 passed (the scenario's (26) is feasible
 along the continuous trajectory; ``T_f`` is the end time of that plan, a
-local optimum of IPOPT's), ``failed`` otherwise (``message`` says what
-happened). ``T_f`` is the absolute end time ``T0 + sum s_k``, as the plan
+local optimum of IPOPT's); ``nlp-only`` when IPOPT solved step 2 but its
+answer still failed the dense re-check after the refinements; ``failed``
+when no step-2 NLP was solved (``message`` says what happened; step 1's
+``T_f_plugin`` is reported whatever step 2 gives). ``T_f`` is the absolute end time ``T0 + sum s_k``, as the plan
 file's.
 """
 
@@ -81,13 +90,15 @@ RENDEZVOUS_TOL = 1e-3  # relative
 POSITION_TOL, HEADING_TOL = 1.0, 0.01  # m, rad
 #: Largest violation of the transcription's own constraints (problem units) a certified answer may have.
 TRANSCRIPTION_TOL = 1e-6
+#: The most the refinements shrink the rendezvous sets between the points (relative level).
+MAX_RENDEZVOUS_MARGIN = 0.05
 
 
 @dataclass
 class Certificate:
     """What :func:`certify` found (see the module docstring)."""
 
-    status: str  # "continuous" or "failed"
+    status: str  # "continuous", "nlp-only" or "failed"
     T_f: float  # absolute end time T0 + sum s of the certified plan (nan when failed)
     cost: float  # (26a), normalized as the plugin's (nan when failed)
     seconds: float  # wall time of everything (IPOPT, transcriptions, checks)
@@ -164,9 +175,31 @@ def _node_defects(scenario, t: np.ndarray, X: np.ndarray, U: np.ndarray) -> dict
     return {"position_m": pos, "heading_rad": head, "speed_mps": speed}
 
 
+def raised_budgets(spec, Z, samples: int = 400) -> np.ndarray:
+    """``Z.p`` (gamma_e / gamma_max per target) raised to the largest level
+    ``(p - p_m)' P_e (p - p_m) / gamma_max`` the path reaches during the
+    target's window, re-integrated with SciPy at ``samples`` instants of each
+    window interval (capped at 1, gamma_max)."""
+    from problems.monitoring.mission import integrate_interval
+
+    sc, law, layout = spec.info["scenario"], spec.info["law"], spec.info["layout"]
+    t = np.concatenate([[0.0], np.cumsum(Z.s)])
+    p = np.array(Z.p, float)
+    Pe = law.P_e[:2, :2] / sc.uav.gamma_max
+    for c, (k1, k2) in zip(sc.clusters, layout.windows, strict=True):
+        for k in range(k1, k2):
+            x = integrate_interval(t, Z.X, Z.U, k, sc.ugv_wheelbase)(np.linspace(t[k], t[k + 1], samples)).T
+            d = x[:, None, :2] - c.targets[None]
+            level = np.einsum("nji,ik,njk->nj", d, Pe, d).max(axis=0)
+            ids = np.asarray(c.target_ids)
+            p[ids] = np.minimum(np.maximum(p[ids], level), 1.0)
+    return p
+
+
 def dense_check(spec, Z) -> dict:
-    """Step 3 of the module docstring on the answer ``Z`` of ``spec``: the
-    violations found and ``ok``."""
+    """Step 3 of the module docstring on the answer ``Z`` of ``spec`` (its
+    return budgets already raised, :func:`raised_budgets`): the violations
+    found and ``ok``."""
     from benchmarks.inter_sample import between_node_excess
     from benchmarks.ipopt_peer import check
 
@@ -190,7 +223,7 @@ def certify(
     scenario,
     *,
     between_nodes: int | None = None,
-    refinements: int = 2,
+    refinements: int = 3,
     wall_per_solve: float = 300.0,
     verbose: bool = False,
 ) -> Certificate:
@@ -222,7 +255,7 @@ def certify(
     plugin = UgvTranscription.plugin(M)
     base = ugv_spec(scenario, plugin)
     starts = _starts(scenario, base.guess)
-    warm_starts = [(name, guess, extra, None) for name, guess, extra in starts]
+    warm_starts = [(name, guess, extra, None) for name, guess, extra in starts[:2]]  # when step 1 fails
     for name, guess, extra in starts:
         spec, Z, info = solve(f"PTR's NLP from {name}", plugin, guess, extra)
         cert.plugin_status = str(info["status"])
@@ -235,10 +268,10 @@ def certify(
     for name, guess, extra, lam_g in warm_starts:
         tr = UgvTranscription(M, ugv_mod.rendezvous_constraint_points(M), 0.0, (0.0,) * n_obs, True)
         for round_ in range(refinements + 1):
-            spec, Z, info = solve(f"(26) from {name}, round {round_}", tr, guess, extra if lam_g is None else {},
-                                  lam_g)
+            spec, Z, info = solve(f"(26) from {name}, round {round_}", tr, guess, extra, lam_g)
             if not info["success"]:
                 break
+            Z = type(Z)(Z.X, Z.U, Z.s, raised_budgets(spec, Z))
             excess = dense_check(spec, Z)
             cert.excess, cert.refinements = excess, round_
             if excess["ok"]:
@@ -255,9 +288,13 @@ def certify(
             margins = tuple(m + (pen + 2.0 if pen > 0.5 * PENETRATION_TOL else 0.0)
                             for m, pen in zip(tr.margins, excess["obstacle_penetrations_m"], strict=True))
             rv = excess["rendezvous_excess_rel"]
-            rmargin = min(0.05, tr.rendezvous_margin + 2.0 * rv) if rv > 0.5 * RENDEZVOUS_TOL else tr.rendezvous_margin
+            rmargin = tr.rendezvous_margin
+            if rv > 0.5 * RENDEZVOUS_TOL:
+                rmargin = min(MAX_RENDEZVOUS_MARGIN, rmargin + 2.0 * rv)
             tr = dataclasses.replace(tr, margins=margins, rendezvous_margin=rmargin)
-            guess, lam_g = _as_guess(Z), info["lam_g"]
+            guess, lam_g, extra = _as_guess(Z), info["lam_g"], {}
+            if round_ == refinements:
+                cert.status = "nlp-only"
         if cert.status == "continuous":
             break
     cert.message = "; ".join(notes)
@@ -293,11 +330,13 @@ def markdown_table(rows: list[dict]) -> str:
             f"| {r['status']} | {r['T_f']:.1f} | {r['T_f_plugin']:.1f} | {r['start']} | {r['solves']} "
             f"| {r['ipopt_iterations']} | {r['refinements']} | {r['seconds']:.1f} |")
     n_cont = sum(r["status"] == "continuous" for r in done)
+    n_nlp = sum(r["status"] == "nlp-only" for r in done)
     n_plugin = sum(math.isfinite(r["T_f_plugin"]) for r in done)
     secs = sorted(r["seconds"] for r in done)
     med = secs[len(secs) // 2] if secs else math.nan
     lines.append("")
-    lines.append(f"{n_cont}/{len(rows)} certified along the continuous trajectory; IPOPT solved PTR's own NLP on "
+    lines.append(f"{n_cont}/{len(rows)} certified along the continuous trajectory ({n_nlp} more solved but failing "
+                 f"the dense re-check); IPOPT solved PTR's own NLP on "
                  f"{n_plugin}/{len(rows)}; {len(rows) - len(done)} tasks raised; median {med:.1f} s per scenario.")
     return "\n".join(lines)
 

@@ -145,9 +145,13 @@ def markdown_table(rows: list[dict]) -> str:
                 if math.isfinite(r.get("ipopt_T_f_plugin", math.nan))]
         infl = [(r["ipopt_T_f_plugin"] - r["T0"]) / (r["ipopt_T_f"] - r["T0"]) - 1.0 for r in cont
                 if math.isfinite(r["ipopt_T_f_plugin"])]
+        nlp_only = [r for r in certs if r["ipopt_status"] == "nlp-only"]
+        fail_plug = [r for r in failed if math.isfinite(r.get("ipopt_T_f_plugin", math.nan))]
         lines.append(
             f"IPOPT: (26) certified feasible along the continuous trajectory on {len(cont)}/{len(certs)} "
-            f"(of the {len(failed)} PTR failures: {len(fail_cert)}); PTR's own NLP solved on {len(plug)}/{len(certs)}; "
+            f"(of the {len(failed)} PTR failures: {len(fail_cert)})"
+            + (f", solved but not through the dense re-check on {len(nlp_only)}" if nlp_only else "")
+            + f"; PTR's own NLP solved on {len(plug)}/{len(certs)} (of the PTR failures: {len(fail_plug)}); "
             f"median {_median([r['ipopt_s'] for r in certs]):.1f} s per scenario.")
         if gaps:
             lines.append(f"T_f of PTR's passing plans against IPOPT's on the same NLP (durations): median "

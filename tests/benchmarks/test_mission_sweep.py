@@ -54,7 +54,7 @@ def test_table_counts_passes_failures_and_certificates() -> None:
     assert "| 2 | 3 | 7 | 2 | 30 | 3 | 100 | placed | stalled | 3 | 50+800+40 |" in table
     assert "median 100, min 90, max 260" in table  # converged: 100, 260, 90
     assert "certified feasible along the continuous trajectory on 3/4 (of the 2 PTR failures: 1)" in table
-    assert "PTR's own NLP solved on 3/4" in table
+    assert "PTR's own NLP solved on 3/4 (of the PTR failures: 1)" in table
     # seeds 1 and 3 pass: (5000 - 100) / (4950 - 100) - 1 = +1.03 %
     assert "median +1.03 %" in table
     assert "| 5 | error: RuntimeError: boom |" in table

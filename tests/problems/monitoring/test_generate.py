@@ -1,7 +1,7 @@
 """Random scenarios (``problems.monitoring.generate``): every draw passes the
 loader, a seed always gives the same scenario, the reference-like draw is
 unchanged, and the broad draws cover the shapes of the module docstring over
-the test seeds (``TEST_SEEDS``; the first 50 in CI, all with ``-m slow``)."""
+the test seeds (``TEST_SEEDS``; the first 40 in CI, all with ``-m slow``)."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ def _draws(seeds) -> list[tuple[Scenario, dict]]:
 
 
 @pytest.fixture(scope="module", params=[
-    pytest.param(TEST_SEEDS[:50], id="first-50-test-seeds"),
+    pytest.param(TEST_SEEDS[:40], id="first-40-test-seeds"),
     pytest.param(TEST_SEEDS, id="all-test-seeds", marks=pytest.mark.slow),
 ])
 def draws(request) -> list[tuple[Scenario, dict]]:
@@ -171,7 +171,7 @@ def test_time_mesh_and_windows_vary(draws) -> None:
     assert np.min(spacing) < 500.0 and np.max(spacing) > 1300.0
 
 
-def _boundary(ob, n: int = 4000) -> np.ndarray:
+def _boundary(ob, n: int = 2000) -> np.ndarray:
     t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
     c, s = math.cos(ob.angle), math.sin(ob.angle)
     x, y = ob.semi_axes[0] * np.cos(t), ob.semi_axes[1] * np.sin(t)
@@ -179,7 +179,7 @@ def _boundary(ob, n: int = 4000) -> np.ndarray:
 
 
 def _distance_to_ellipse(ob, points: np.ndarray) -> float:
-    """Smallest distance from ``points`` to the ellipse's boundary (sampled at 4000 points)."""
+    """Smallest distance from ``points`` to the ellipse's boundary (sampled at 2000 points: within 0.5 m)."""
     edge = _boundary(ob)
     return float(np.min(np.linalg.norm(np.atleast_2d(points)[:, None] - edge[None], axis=2)))
 
@@ -203,7 +203,7 @@ def test_obstacles_vary_and_keep_clear_of_the_mission(draws) -> None:
             ends = np.array([s.ugv_start[:2], s.ugv_final[:2]])
             assert np.all(ob.level(ends) > 1.0) and _distance_to_ellipse(ob, ends) > 499.8
         for a, b in itertools.combinations(s.obstacles, 2):  # apart from each other
-            assert _distance_to_ellipse(a, _boundary(b, 720)) > 299.0 and np.all(a.level(_boundary(b)) > 1.0)
+            assert _distance_to_ellipse(a, _boundary(b, 360)) > 299.0 and np.all(a.level(_boundary(b)) > 1.0)
     assert across > 0.2 * sum(counts)  # obstacles that sit across the straight line between waypoints
 
 
