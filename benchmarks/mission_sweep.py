@@ -160,6 +160,10 @@ def markdown_table(rows: list[dict]) -> str:
         if infl:
             lines.append(f"IPOPT's T_f on PTR's NLP against (26) without the plugin's inflation and margins: median "
                          f"{100 * statistics.median(infl):+.2f} %, max {100 * max(infl):+.2f} %.")
+    for key, label in (("clusters", "clusters"), ("window_nodes", "window nodes"), ("obstacles", "obstacles")):
+        values = sorted({r[key] for r in done})
+        lines.append(f"Passed by {label}: " + ", ".join(
+            f"{v}: {sum(r['ok'] for r in done if r[key] == v)}/{sum(r[key] == v for r in done)}" for v in values) + ".")
     return "\n".join(lines)
 
 
@@ -173,7 +177,14 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="processes (at most 2, the default)")
     parser.add_argument("--no-ipopt", action="store_true", help="skip IPOPT's certificates")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/mission_sweep.json")
+    parser.add_argument("--table", type=Path, default=None, metavar="JSON",
+                        help="print the table of an earlier run's JSON (no planning)")
     args = parser.parse_args()
+    if args.table is not None:
+        payload = json.loads(args.table.read_text())
+        rows = payload["rows"] if isinstance(payload, dict) else payload  # a run's JSON, or its .partial.json
+        print(markdown_table(sorted(rows, key=lambda r: r["seed"])))
+        return
     try:
         seeds = parse_seeds(args.seeds)
     except ValueError as err:

@@ -58,3 +58,19 @@ def test_table_counts_passes_failures_and_certificates() -> None:
     # seeds 1 and 3 pass: (5000 - 100) / (4950 - 100) - 1 = +1.03 %
     assert "median +1.03 %" in table
     assert "| 5 | error: RuntimeError: boom |" in table
+    assert "Passed by clusters: 3: 2/4." in table
+
+
+def test_certificate_table_counts_statuses() -> None:
+    from benchmarks.ipopt_certify import markdown_table as certificate_table
+
+    def row(seed, status, tf, tf_plugin):
+        return {"seed": seed, "clusters": 2, "targets": 3, "obstacles": 1, "N": 20, "window_nodes": 2,
+                "status": status, "T_f": tf, "T_f_plugin": tf_plugin, "start": "plugin guess", "solves": 2,
+                "ipopt_iterations": 300, "refinements": 1, "seconds": 40.0}
+
+    table = certificate_table([row(1, "continuous", 100.0, 101.0), row(2, "nlp-only", math.nan, 90.0),
+                               row(3, "failed", math.nan, math.nan), {"seed": 4, "error": "ValueError: x"}])
+    assert "1/4 certified along the continuous trajectory (1 more solved but failing the dense re-check)" in table
+    assert "IPOPT solved PTR's own NLP on 2/4; 1 tasks raised; median 40.0 s per scenario." in table
+    assert "| 3 | 2 | 3 | 1 | 20 | 2 | failed | nan | nan |" in table

@@ -146,7 +146,7 @@ def test_start_and_final_states_vary(draws) -> None:
     v_max = np.array([s.ugv_v_max for s, _ in draws])
     for states in (start, final):
         assert np.min(states[:, 2]) < -2.5 and np.max(states[:, 2]) > 2.5  # headings across (-pi, pi)
-        assert np.all(np.abs(states[:, 2]) <= math.pi)
+        assert np.all(np.abs(states[:, 2]) <= math.pi + 1e-4)  # rounded to 4 decimals
         assert np.any(states[:, 3] == 0.0) and np.any(states[:, 3] > 0.8 * v_max)
         assert np.all((states[:, 3] >= 0.0) & (states[:, 3] <= v_max))
     assert np.any(np.linalg.norm(start[:, :2], axis=1) > 1000.0)  # not always at the origin
