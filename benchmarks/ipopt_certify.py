@@ -53,12 +53,17 @@ cost (26a). Two of them are solved, every IPOPT solve limited to
    nodes': the plan with those budgets meets (20) along the path, and its
    cost (26a) is recomputed with them.
 
-Status: ``continuous`` when step 3 passed (the scenario's (26) is feasible
-along the continuous trajectory; ``T_f`` is the end time of that plan, a
-local optimum of IPOPT's); ``nlp-only`` when IPOPT solved step 2 but its
-answer still failed the dense re-check after the refinements; ``failed``
-when no step-2 NLP was solved (``message`` says what happened; step 1's
-``T_f_plugin`` is reported whatever step 2 gives). ``T_f`` is the absolute end time ``T0 + sum s_k``, as the plan
+Step 1's answer goes through the same dense re-check (PTR's inflation is
+meant to keep its path clear); a refinement of step 2 that IPOPT does not
+solve from the previous round is tried once more from step 1's answer.
+
+Status: ``continuous`` when an answer passed step 3 (the scenario's (26) is
+feasible along the continuous trajectory; ``T_f`` is the earliest end time
+of the answers that passed, ``source`` says whose: a local optimum of
+IPOPT's on (26) or on PTR's NLP); ``nlp-only`` when IPOPT solved an NLP but
+no answer passed the dense re-check; ``failed`` when no NLP was solved
+(``message`` says what happened; step 1's ``T_f_plugin`` is reported
+whatever step 2 gives). ``T_f`` is the absolute end time ``T0 + sum s_k``, as the plan
 file's.
 """
 
@@ -105,6 +110,7 @@ class Certificate:
     T_f_plugin: float = math.nan  # IPOPT's T_f on PTR's own NLP (step 1; nan when not solved)
     plugin_status: str = ""  # IPOPT's return status on PTR's own NLP (its last start)
     start: str = ""  # the start that solved step 1 (or step 2 when step 1 failed)
+    source: str = ""  # the NLP whose answer is certified: "(26)" or "PTR's NLP"
     solves: int = 0  # IPOPT solves run
     ipopt_iterations: int = 0  # over every solve
     refinements: int = 0  # re-solves of step 2 after the dense check
@@ -264,21 +270,39 @@ def certify(
             cert.start = name
             warm_starts = [("PTR's NLP's answer", _as_guess(Z), {}, info["lam_g"])]
             break
+    else:
+        spec = Z = info = None
+    solved_any = bool(math.isfinite(cert.T_f_plugin))
+
+    def accept(spec, Z, tr, source: str):
+        """Dense-check ``Z`` with its budgets raised; keep it when it passes and
+        ends earlier than the one kept. Returns (Z raised, the check)."""
+        Z = type(Z)(Z.X, Z.U, Z.s, raised_budgets(spec, Z))
+        excess = dense_check(spec, Z)
+        if excess["ok"] and (cert.status != "continuous" or scenario.T0 + Z.tf < cert.T_f):
+            cert.status, cert.T_f, cert.cost, cert.source = "continuous", scenario.T0 + Z.tf, spec.cost_np(Z), source
+            cert.margins, cert.rendezvous_margin, cert.excess = tr.margins or (), tr.rendezvous_margin, excess
+            cert.X, cert.U, cert.s, cert.p = Z.X, Z.U, Z.s, Z.p
+        return Z, excess
+
+    if solved_any:  # PTR's NLP's answer is a candidate too (its inflation is meant to keep the path clear)
+        step1 = (spec, Z, info)
+        if not accept(spec, Z, plugin, "PTR's NLP")[1]["ok"]:
+            notes.append("PTR's NLP's answer fails the dense re-check")
     n_obs = len(scenario.obstacles)
     for name, guess, extra, lam_g in warm_starts:
         tr = UgvTranscription(M, ugv_mod.rendezvous_constraint_points(M), 0.0, (0.0,) * n_obs, True)
         for round_ in range(refinements + 1):
             spec, Z, info = solve(f"(26) from {name}, round {round_}", tr, guess, extra, lam_g)
+            if not info["success"] and round_ > 0 and solved_any:  # again, from step 1's answer and multipliers
+                spec, Z, info = solve(f"(26) from PTR's NLP's answer, round {round_}", tr, _as_guess(step1[1]), {},
+                                      step1[2]["lam_g"])
             if not info["success"]:
                 break
-            Z = type(Z)(Z.X, Z.U, Z.s, raised_budgets(spec, Z))
-            excess = dense_check(spec, Z)
-            cert.excess, cert.refinements = excess, round_
+            solved_any = True
+            cert.refinements = round_
+            Zr, excess = accept(spec, Z, tr, "(26)")
             if excess["ok"]:
-                cert.status, cert.T_f, cert.cost = "continuous", scenario.T0 + Z.tf, spec.cost_np(Z)
-                cert.margins, cert.rendezvous_margin = tr.margins, tr.rendezvous_margin
-                cert.X, cert.U, cert.s, cert.p = Z.X, Z.U, Z.s, Z.p
-                cert.start = cert.start or name
                 break
             notes.append(
                 f"(26) round {round_}: dense check: obstacles {excess['obstacle_penetration_m']:.2f} m, speed "
@@ -292,11 +316,11 @@ def certify(
             if rv > 0.5 * RENDEZVOUS_TOL:
                 rmargin = min(MAX_RENDEZVOUS_MARGIN, rmargin + 2.0 * rv)
             tr = dataclasses.replace(tr, margins=margins, rendezvous_margin=rmargin)
-            guess, lam_g, extra = _as_guess(Z), info["lam_g"], {}
-            if round_ == refinements:
-                cert.status = "nlp-only"
+            guess, lam_g, extra = _as_guess(Zr), info["lam_g"], {}
         if cert.status == "continuous":
             break
+    if cert.status != "continuous" and solved_any:
+        cert.status = "nlp-only"
     cert.message = "; ".join(notes)
     cert.seconds = time.perf_counter() - t0
     return cert
@@ -317,9 +341,9 @@ def certify_seed(seed: int, style: str = "broad", between_nodes: int | None = No
 
 def markdown_table(rows: list[dict]) -> str:
     """The certificates as a markdown table, with a summary line."""
-    lines = ["| seed | clusters | targets | obstacles | N | W | status | T_f [s] | T_f, PTR's NLP [s] | start | solves "
-             "| IPOPT iterations | refinements | seconds |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+    lines = ["| seed | clusters | targets | obstacles | N | W | status | T_f [s] | T_f, PTR's NLP [s] | start "
+             "| certified | solves | IPOPT iterations | refinements | seconds |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- | --- | ---: | ---: | ---: | ---: |"]
     done = [r for r in rows if "error" not in r]
     for r in rows:
         if "error" in r:
@@ -327,7 +351,8 @@ def markdown_table(rows: list[dict]) -> str:
             continue
         lines.append(
             f"| {r['seed']} | {r['clusters']} | {r['targets']} | {r['obstacles']} | {r['N']} | {r['window_nodes']} "
-            f"| {r['status']} | {r['T_f']:.1f} | {r['T_f_plugin']:.1f} | {r['start']} | {r['solves']} "
+            f"| {r['status']} | {r['T_f']:.1f} | {r['T_f_plugin']:.1f} | {r['start']} | {r.get('source', '')} "
+            f"| {r['solves']} "
             f"| {r['ipopt_iterations']} | {r['refinements']} | {r['seconds']:.1f} |")
     n_cont = sum(r["status"] == "continuous" for r in done)
     n_nlp = sum(r["status"] == "nlp-only" for r in done)

@@ -89,9 +89,15 @@ def run_seed(seed: int, style: str = "broad", ipopt: bool = True) -> dict:
         from benchmarks.ipopt_certify import certify
 
         cert = certify(scenario)
-        row.update(ipopt_status=cert.status, ipopt_T_f=cert.T_f, ipopt_T_f_plugin=cert.T_f_plugin,
-                   ipopt_s=cert.seconds, ipopt_message=cert.message)
+        row.update(certificate_fields(cert.row()))
     return row
+
+
+def certificate_fields(cert: dict) -> dict:
+    """A sweep row's IPOPT fields from a certificate's row (``Certificate.row()``, or a row of
+    ``benchmarks.ipopt_certify``'s JSON)."""
+    return {"ipopt_status": cert["status"], "ipopt_T_f": cert["T_f"], "ipopt_T_f_plugin": cert["T_f_plugin"],
+            "ipopt_s": cert["seconds"], "ipopt_source": cert.get("source", ""), "ipopt_message": cert["message"]}
 
 
 def _median(values: list[float]) -> float:
@@ -179,10 +185,15 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/mission_sweep.json")
     parser.add_argument("--table", type=Path, default=None, metavar="JSON",
                         help="print the table of an earlier run's JSON (no planning)")
+    parser.add_argument("--certificates", type=Path, default=None, metavar="JSON",
+                        help="with --table: take the IPOPT columns of these seeds from a benchmarks.ipopt_certify run")
     args = parser.parse_args()
     if args.table is not None:
         payload = json.loads(args.table.read_text())
         rows = payload["rows"] if isinstance(payload, dict) else payload  # a run's JSON, or its .partial.json
+        if args.certificates is not None:
+            certs = {c["seed"]: c for c in json.loads(args.certificates.read_text())["rows"] if "error" not in c}
+            rows = [{**r, **certificate_fields(certs[r["seed"]])} if r["seed"] in certs else r for r in rows]
         print(markdown_table(sorted(rows, key=lambda r: r["seed"])))
         return
     try:
