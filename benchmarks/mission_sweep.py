@@ -9,9 +9,9 @@ benchmark seeds are ``generate.BENCHMARK_SEEDS``), on at most two spawned
 processes:
 
 1. **UGV plan**: ``mission.plan_ugv(scenario, law)`` with its shipped
-   settings (``ugv.UGV_SETTINGS`` and the restart ladder
-   ``ugv.UGV_W_TR_LADDER``): status, starts, PTR iterations over every
-   start (and per start), PTR seconds over every start (compilation
+   settings (``ugv.UGV_SETTINGS``, one start: the core has no restart
+   ladder): status, starts (``len(UgvPlan.attempts)``, 1 today), PTR
+   iterations over every start (and per start), PTR seconds (compilation
    excluded, as ``UgvPlan.solve_s``), compile seconds, T_f.
 2. **Mission and check**: the rest of ``mission.plan_mission`` on that UGV
    plan (``plan_sorties``, the same steps ``plan_mission`` runs after

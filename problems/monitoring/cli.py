@@ -4,13 +4,15 @@
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
+    ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
 sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
-figures and DIR/report.md, all staged in a hidden folder and moved into
-place together once written (a failed or killed run leaves the previous
-outputs untouched). It ends with the independent check of the plan it wrote.
+figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a
+hidden folder and moved into place together once written (a failed or killed
+run leaves the previous outputs untouched). It ends with the independent check
+of the plan it wrote.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
@@ -21,8 +23,11 @@ an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
 exceeds E_max, 1 otherwise, 2 for unreadable input.
 ``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...;
 by default the benchmark seeds ``generate.BENCHMARK_SEEDS``, broad style)
-on Dask and writes DIR/sweep.json; exit 0 when at least 95 % of them are
-planned, converged and pass the check, else 1.
+on Dask and writes DIR/sweep.json, DIR/index.html (a table linking every
+scenario's viewer) and DIR/scenarios/seed-S/ (scenario.toml, plan.json,
+mission.html); exit 0 when at least 95 % of them are planned, converged and
+pass the check, else 1. ``view`` writes the interactive viewer of a plan
+(:mod:`problems.monitoring.viewer`); exit 0 written, 2 unreadable input.
 """
 
 from __future__ import annotations
@@ -68,7 +73,13 @@ def _parser() -> argparse.ArgumentParser:
                        help="random scenario style: broad (default) or reference (shaped like the case study)")
     sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: local)")
     sweep.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    sweep.add_argument("--out", default=str(DEFAULT_OUT), help="folder for sweep.json (default: out)")
+    sweep.add_argument("--out", default=str(DEFAULT_OUT),
+                       help="folder for sweep.json, index.html and scenarios/ (default: out)")
+    view = sub.add_parser("view", help="write the interactive viewer of a plan (one offline HTML file)")
+    view.add_argument("plan", help="plan.json")
+    view.add_argument("--scenario", default=None,
+                      help="scenario TOML (default: scenario.toml beside the plan, else the shipped one of its name)")
+    view.add_argument("--out", default=None, help="output file (default: mission.html beside the plan)")
     return parser
 
 
@@ -94,10 +105,15 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"ptr-mission: --out {out}: exists and is not a folder", file=sys.stderr)
         return 2
 
+    # The checker, the figures and the viewer are part of the package: a module that does
+    # not import is an error here, before any planning, never a skipped check.
+    from problems.monitoring.check import check_plan, format_report
+    from problems.monitoring.figures import write_figures
     from problems.monitoring.mission import plan_mission
     from problems.monitoring.outputs import StagedOutputs, write_atomically
     from problems.monitoring.plan_file import write_plan
     from problems.monitoring.report import render_report
+    from problems.monitoring.viewer import write_viewer
 
     print(f"Planning {scenario.name} ({scenario.source}): {len(scenario.clusters)} clusters, "
           f"{len(scenario.targets)} targets, {len(scenario.obstacles)} obstacles, N = {scenario.N}", flush=True)
@@ -116,34 +132,16 @@ def _plan(args: argparse.Namespace) -> int:
     # killed leaves the previous run's files untouched and consistent.
     with StagedOutputs(out) as stage:
         plan = write_plan(stage.path("plan.json"), mission)
-        figures = _figures(scenario, plan, stage.dir)
-        check_text, check_ok = _check(scenario, plan)
-        if check_text is not None:
-            print(check_text, flush=True)
+        figures = [Path(p).name for p in write_figures(scenario, plan, stage.dir)]
+        check = check_plan(scenario, plan)
+        check_text, check_ok = format_report(check), check.ok
+        viewer = write_viewer(stage.path("mission.html"), scenario, plan, check).name
+        print(check_text, flush=True)
         report = render_report(scenario, plan, figures=figures, check_text=check_text, check_ok=check_ok)
         write_atomically(stage.path("report.md"), report)
         stage.commit(order=("report.md", "plan.json"))
-    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}" + (f" and {len(figures)} figures" if figures else ""))
-    ok = plan["status"] == "converged" and check_ok is not False
-    return 0 if ok else 1
-
-
-def _figures(scenario, plan, out: Path) -> list[str]:
-    """Draw the mission figures (if the figures module is there)."""
-    try:
-        from problems.monitoring.figures import write_figures
-    except ImportError:
-        return []
-    return [Path(p).name for p in write_figures(scenario, plan, out)]
-
-
-def _check(scenario, plan) -> tuple[str | None, bool | None]:
-    try:
-        from problems.monitoring.check import check_plan, format_report
-    except ImportError:
-        return None, None
-    report = check_plan(scenario, plan)
-    return format_report(report), report.ok
+    print(f"Wrote {out / 'plan.json'}, {out / 'report.md'}, {out / viewer} and {len(figures)} figures")
+    return 0 if plan["status"] == "converged" and check_ok else 1
 
 
 def _check_command(args: argparse.Namespace) -> int:
@@ -153,26 +151,24 @@ def _check_command(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    import functools
-
-    from problems.monitoring.sweep import format_table, plan_and_check, run_sweep, write_json
+    from problems.monitoring.sweep import format_table, run_sweep, write_json
+    from problems.monitoring.sweep_files import SweepFiles
 
     if args.count < 1 or args.workers < 1 or args.seed < 0:
         print(f"ptr-mission: --count and --workers must be >= 1 and --seed >= 0, got {args.count}, {args.workers}, "
               f"{args.seed}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed, args.seed + args.count))
-    result = run_sweep(
-        seeds,
-        task=functools.partial(plan_and_check, style=args.style),
-        scheduler=args.scheduler,
-        workers=args.workers,
-        on_row=lambda r: print(f"  seed {r.seed}: {'ok' if r.ok else 'FAILED'} ({r.status}, "
-                               f"{r.ugv_iterations} UGV iterations, {r.total_s:.0f} s) {'' if r.ok else r.error[:160]}",
-                               flush=True),
-    )
+    files = SweepFiles(Path(args.out), seeds, style=args.style)
+    try:
+        result = run_sweep(seeds, task=files.task, scheduler=args.scheduler, workers=args.workers,
+                           on_row=files.on_row, on_files=files.on_files)
+    finally:
+        files.close()
     print(format_table(result))
     write_json(Path(args.out) / "sweep.json", result)
+    files.write_index(result)
+    print(f"Wrote {Path(args.out) / 'sweep.json'} and {files.index} (every scenario's viewer)")
     return 0 if result.success_rate >= 0.95 else 1
 
 
@@ -183,6 +179,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _plan(args)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "view":
+        from problems.monitoring.viewer import main_view
+
+        return main_view(args.plan, args.scenario, args.out)
     if args.command == "simulate":
         from problems.monitoring.simulate import main_simulate
 

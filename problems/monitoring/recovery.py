@@ -196,13 +196,10 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
     )
 
 
-#: PTR settings for sorties. Their costs are normalized to O(1), so a cost
-#: change of 1e-6 is physically nothing (a millisecond of flight); the virtual
-#: control penalty 1e3 is ample for exactness here and kinder to Clarabel than
-#: the core's default 1e4 (which failed numerically on some first iterations);
-#: 20 RK4 substeps and a per-interval defect below 1e-7 (0.1 mm, 0.5 mm/s) keep a
-#: single-shooting re-integration of a whole sortie within 1e-6 of its scales.
-SORTIE_SETTINGS = ptr.Settings(verbose=False, w_vc=1e3, tol_cost=1e-6, tol_defect=1e-7, rk4_substeps=20)
+#: PTR settings for sorties: 20 RK4 substeps and a per-interval defect below
+#: 1e-7 (0.1 mm, 0.5 mm/s) keep a single-shooting re-integration of a whole
+#: sortie within 1e-6 of its scales.
+SORTIE_SETTINGS = ptr.Settings(verbose=False, tol_defect=1e-7, rk4_substeps=20)
 
 
 class RecoveryPlanner:
@@ -243,7 +240,10 @@ class RecoveryPlanner:
             return _replace_message(fallback, message, result.iterations)
         T = result.tf
         energy = float(result.X[-1, 4])
-        if T > law.T_rec * (1 + 1e-9) or energy > e_lin * (1 + 1e-9) + 1e-9:
+        if not all(np.all(np.isfinite(a)) for a in (result.t, result.X, result.U)):
+            return _replace_message(fallback, "PTR converged to non-finite values: using the linear law (27)",
+                                    result.iterations)
+        if not (T <= law.T_rec * (1 + 1e-9) and energy <= e_lin * (1 + 1e-9) + 1e-9):
             return _replace_message(fallback, "the optimized recovery was not better than (27): using (27)",
                                     result.iterations)
         t = t_r - T + result.t

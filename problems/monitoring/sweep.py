@@ -31,7 +31,7 @@ class SweepRow:
 
     seed: int
     ok: bool  # planned, converged and passed the check
-    status: str = ""  # the plan's status, or "error"
+    status: str = ""  # the UGV problem's PTR outcome (the plan's status_detail), or "error"
     check_ok: bool = False
     violations: int = 0
     clusters: int = 0
@@ -49,23 +49,28 @@ class SweepRow:
     attempts: int = 1
 
 
-def plan_and_check(seed: int, style: str = "broad") -> dict[str, Any]:
+def plan_and_check(seed: int, files: bool = False, style: str = "broad") -> dict[str, Any]:
     """Draw (``generate.random_scenario(seed, style=style)``), plan and check
-    scenario ``seed`` (a Dask task: returns plain data)."""
+    scenario ``seed`` (a Dask task: returns plain data).
+
+    With ``files``, the result also holds ``"files"``: the texts of the
+    scenario (``scenario.toml``), the plan (``plan.json``) and its viewer
+    (``mission.html``, :mod:`problems.monitoring.viewer`), for the client to
+    write (workers may not share its disk)."""
     from problems.monitoring.check import check_plan
     from problems.monitoring.generate import random_scenario
     from problems.monitoring.mission import plan_mission
     from problems.monitoring.plan_file import plan_dict
 
     t0 = time.perf_counter()
-    scenario, _ = random_scenario(seed, style=style)
+    scenario, data = random_scenario(seed, style=style)
     mission = plan_mission(scenario)
     plan = plan_dict(mission)
     report = check_plan(scenario, plan)
     row = SweepRow(
         seed=seed,
         ok=plan["status"] == "converged" and report.ok,
-        status=plan["status"],
+        status=mission.status_detail,
         check_ok=report.ok,
         violations=len(report.violations),
         clusters=len(scenario.clusters),
@@ -78,10 +83,20 @@ def plan_and_check(seed: int, style: str = "broad") -> dict[str, Any]:
         ugv_attempts=max(1, len(mission.ugv.attempts)),
         total_s=time.perf_counter() - t0,
         recoveries_optimized=sum(s.recovery.optimized for s in mission.sorties),
-        launches_optimized=sum(bool(getattr(s.launch, "converged", False)) for s in mission.sorties),
+        launches_optimized=sum(s.launch.optimized for s in mission.sorties),  # not the backup flight
         error="; ".join(v.message for v in report.violations[:3]),
     )
-    return asdict(row)
+    if not files:
+        return asdict(row)
+    from problems.monitoring.generate import to_toml
+    from problems.monitoring.viewer import render_html
+
+    texts = {"scenario.toml": to_toml(data), "plan.json": json.dumps(plan, indent=1)}
+    try:
+        texts["mission.html"] = render_html(scenario, plan, report)
+    except Exception as err:  # the plan and its row are kept whatever the viewer does
+        texts["viewer_error.txt"] = "".join(traceback.format_exception(err))
+    return {**asdict(row), "files": texts}
 
 
 @dataclass
@@ -108,8 +123,10 @@ def run_sweep(
     workers: int = 2,
     retries: int = 1,
     on_row: Callable[[SweepRow], None] | None = None,
+    on_files: Callable[[SweepRow, dict[str, str]], None] | None = None,
 ) -> SweepResult:
-    """Run ``task(seed)`` for every seed on Dask; never raises for a task."""
+    """Run ``task(seed)`` for every seed on Dask; never raises for a task. A task's ``"files"``
+    (see :func:`plan_and_check`) go to ``on_files`` with its row, not into the result."""
     from distributed import Client, LocalCluster, as_completed
 
     t0 = time.perf_counter()
@@ -124,14 +141,19 @@ def run_sweep(
         rows, failed = [], []
         for fut in as_completed(futures):
             seed = futures[fut]
+            files = None
             if fut.status == "finished":
-                row = SweepRow(**fut.result())
+                data = dict(fut.result())
+                files = data.pop("files", None)
+                row = SweepRow(**data)
             else:
                 err = fut.exception()
                 failed.append(seed)
                 text = "".join(traceback.format_exception_only(type(err), err)).strip()
                 row = SweepRow(seed=seed, ok=False, status="error", error=text, attempts=retries + 1)
             rows.append(row)
+            if files is not None and on_files is not None:
+                on_files(row, files)
             if on_row is not None:
                 on_row(row)
         address = client.scheduler.address if client.scheduler else ""
