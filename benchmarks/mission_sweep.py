@@ -1,7 +1,8 @@
 """The mission planner on generated scenarios, beside IPOPT's certificate of
 each scenario's UGV problem.
 
-    python -m benchmarks.mission_sweep --seeds 1000:1030 [--style broad] [--workers 2] [--no-ipopt]
+    python -m benchmarks.mission_sweep --seeds 1000:1030 [--style broad] [--workers 2]
+        [--no-ipopt | --ipopt-failures-only]
         [--out benchmarks/results/mission_sweep.json]
 
 One task per seed (``generate.random_scenario(seed, style=...)``; the
@@ -18,10 +19,11 @@ processes:
    ``plan_ugv``, without solving the UGV again), the plan file
    (``plan_file.plan_dict``) and the independent check
    (``check.check_plan``), as ``ptr-mission sweep`` does
-   (``sweep.plan_and_check``); ``ok`` = converged and the check passed. When
-   the UGV did not converge the plan cannot be ``ok``, and this step is
-   skipped (``check`` = ``skipped``).
-3. **Certificate** (needs ``casadi``; ``--no-ipopt`` skips it):
+   (``sweep.plan_and_check``), converged or not; ``ok`` = converged and the
+   check passed. ``failure`` (:func:`classify`) says in one line why a
+   scenario did not pass.
+3. **Certificate** (needs ``casadi``; ``--no-ipopt`` skips it,
+   ``--ipopt-failures-only`` runs it only where step 2 did not pass):
    ``benchmarks.ipopt_certify.certify(scenario)``: whether (26) is feasible
    along the continuous trajectory, its T_f, and IPOPT's T_f on PTR's own
    NLP (the same transcription, inflation and margins included).
@@ -46,8 +48,9 @@ from benchmarks._seeds import map_seeds, parse_seeds
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def run_seed(seed: int, style: str = "broad", ipopt: bool = True) -> dict:
-    """Steps 1-3 of the module docstring for one seed (a worker task: plain data)."""
+def run_seed(seed: int, style: str = "broad", ipopt: str = "all") -> dict:
+    """Steps 1-3 of the module docstring for one seed (a worker task: plain data).
+    ``ipopt``: certify ``"all"`` scenarios, only the ``"failures"``, or ``"none"``."""
     from problems.monitoring.check import check_plan
     from problems.monitoring.generate import random_scenario
     from problems.monitoring.mission import Mission, plan_sorties, plan_ugv
@@ -66,31 +69,74 @@ def run_seed(seed: int, style: str = "broad", ipopt: bool = True) -> dict:
     ugv = plan_ugv(scenario, law)
     t2 = time.perf_counter()
     attempts = ugv.attempts or (ugv.result,)
+    res = ugv.result
     row.update(
-        ugv_status=ugv.result.status.label, converged=bool(ugv.result.converged), starts=len(attempts),
+        ugv_status=res.status.label, converged=bool(res.converged), starts=len(attempts),
         iterations=int(ugv.iterations), iterations_per_start=[int(r.iterations) for r in attempts],
+        accepted=int(res.accepted), defect=float(res.defect), violation=float(res.violation),
         ugv_s=float(ugv.solve_s), compile_s=float(ugv.compile_s), T_f=float(ugv.t[-1]),
-        message=str(ugv.result.message),
+        message=str(res.message),
     )
-    if ugv.result.converged:
+    # As ``ptr-mission plan`` does: the sorties and the check, converged or not.
+    try:
         sorties = plan_sorties(scenario, law, ugv)
         t3 = time.perf_counter()
         mission = Mission(scenario, law, ugv, sorties,
                           {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0})
         plan = plan_dict(mission)
         report = check_plan(scenario, plan)
+    except Exception as err:  # a sortie that raises is a failure of this scenario, not of the run
+        row.update(check="error", violations=0, ok=False, sorties_s=math.nan, check_s=math.nan, check_items=[],
+                   check_errors=f"sorties or check raised {type(err).__name__}: {err}"[:300],
+                   recoveries_optimized=0, launches_optimized=0)
+    else:
         row.update(check="ok" if report.ok else "FAIL", violations=len(report.violations),
                    ok=plan["status"] == "converged" and report.ok, sorties_s=t3 - t2,
                    check_s=time.perf_counter() - t3,
-                   check_errors="; ".join(v.message for v in report.violations[:3]))
-    else:
-        row.update(check="skipped", violations=0, ok=False, sorties_s=math.nan, check_s=math.nan, check_errors="")
-    if ipopt:
+                   check_items=sorted({v.item for v in report.violations}),
+                   check_errors="; ".join(str(v) for v in report.violations[:3]),
+                   recoveries_optimized=sum(bool(x.recovery.optimized) for x in sorties),
+                   launches_optimized=sum(bool(x.launch.optimized) for x in sorties))
+    row["failure"] = classify(row)
+    if ipopt == "all" or (ipopt == "failures" and not row["ok"]):
         from benchmarks.ipopt_certify import certify
 
         cert = certify(scenario)
         row.update(certificate_fields(cert.row()))
     return row
+
+
+#: The tolerances of ``ptr.Settings()`` a stalled iterate is judged feasible by (defect, violation).
+_FEASIBLE = (1e-6, 1e-6)
+
+
+def classify(row: dict) -> str:
+    """One line saying why a scenario failed (``""`` when it passed): the UGV
+    solve's outcome (a stall at an infeasible or a feasible point, the
+    iteration limit, a subproblem failure), else the kinds of check violation,
+    or the sorties raising."""
+    if "error" in row:
+        return f"task raised: {row['error'][:120]}"
+    if row["ok"]:
+        return ""
+    status = row["ugv_status"]
+    where = f"defect {row['defect']:.1e}, violation {row['violation']:.1e}"
+    if row["check"] == "error":
+        check = f"sortie failure: {row['check_errors'][:120]}"
+    elif row["check"] == "FAIL":
+        check = f"check violation: {', '.join(row['check_items'])} ({row['violations']} violations)"
+    else:
+        check = "check ok"
+    if status == "stalled":
+        feasible = row["defect"] <= _FEASIBLE[0] and row["violation"] <= _FEASIBLE[1]
+        return f"UGV stall at a{' feasible' if feasible else 'n infeasible'} point ({where}); {check}"
+    if status == "max_iterations":
+        return f"UGV max_iterations ({where}); {check}"
+    if status.startswith("subproblem"):
+        return f"UGV subproblem failure ({status}); {check}"
+    if status != "converged":
+        return f"UGV {status} ({where}); {check}"
+    return check
 
 
 def certificate_fields(cert: dict) -> dict:
@@ -133,6 +179,8 @@ def markdown_table(rows: list[dict]) -> str:
         lines.append("Failures: " + ", ".join(
             f"{r['seed']} ({r['ugv_status']}" + (f", check {r['check']}" if r["converged"] else "")
             + (f", IPOPT {r['ipopt_status']}" if "ipopt_status" in r else "") + ")" for r in failed) + ".")
+        lines += [f"- {r['seed']}: {r['failure']}" + (f"; IPOPT certificate: {r['ipopt_status']}" if "ipopt_status"
+                                                      in r else "") for r in failed if r.get("failure")]
     if conv:
         its = [r["iterations"] for r in conv]
         secs = [r["ugv_s"] for r in conv]
@@ -182,6 +230,8 @@ def main() -> None:
     parser.add_argument("--style", choices=STYLES, default="broad")
     parser.add_argument("--workers", type=int, default=2, help="processes (at most 2, the default)")
     parser.add_argument("--no-ipopt", action="store_true", help="skip IPOPT's certificates")
+    parser.add_argument("--ipopt-failures-only", action="store_true",
+                        help="certify only the scenarios that did not pass (IPOPT's cold starts can take minutes)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/mission_sweep.json")
     parser.add_argument("--table", type=Path, default=None, metavar="JSON",
                         help="print the table of an earlier run's JSON (no planning)")
@@ -214,14 +264,15 @@ def main() -> None:
         else:
             print(f"  seed {r['seed']}: {'ok' if r['ok'] else 'FAILED'} ({r['ugv_status']}, {r['iterations']} "
                   f"iterations over {r['starts']} starts, {r['ugv_s']:.0f} s; check {r['check']}"
-                  + (f"; IPOPT {r['ipopt_status']}, {r['ipopt_s']:.0f} s" if "ipopt_status" in r else "") + ")",
-                  flush=True)
+                  + (f"; IPOPT {r['ipopt_status']}, {r['ipopt_s']:.0f} s" if "ipopt_status" in r else "") + ")"
+                  + (f" {r['failure']}" if r.get("failure") else ""), flush=True)
 
-    rows = map_seeds(run_seed, seeds, args.workers, on_row=progress, style=args.style, ipopt=ipopt)
+    which = "none" if not ipopt else "failures" if args.ipopt_failures_only else "all"
+    rows = map_seeds(run_seed, seeds, args.workers, on_row=progress, style=args.style, ipopt=which)
     wall = time.perf_counter() - t0
     table = markdown_table(rows)
     command = (f"python -m benchmarks.mission_sweep --seeds {args.seeds} --style {args.style} --workers {args.workers}"
-               + ("" if ipopt else " --no-ipopt"))
+               + ("" if ipopt else " --no-ipopt") + (" --ipopt-failures-only" if which == "failures" else ""))
     table += f"\n\n(`{command}`: {wall:.0f} s wall on {min(2, args.workers)} processes.)"
     print(table)
     payload = {"command": command, "ipopt": ipopt, "machine_cores": os.cpu_count(), "workers": min(2, args.workers),

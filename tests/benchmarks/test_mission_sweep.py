@@ -74,3 +74,22 @@ def test_certificate_table_counts_statuses() -> None:
     assert "1/4 certified along the continuous trajectory (1 more solved but failing the dense re-check)" in table
     assert "IPOPT solved PTR's own NLP on 2/4; 1 tasks raised; median 40.0 s per scenario." in table
     assert "| 3 | 2 | 3 | 1 | 20 | 2 | failed | nan | nan |" in table
+
+
+def test_failures_are_classified_by_the_ugv_outcome_then_the_check() -> None:
+    from benchmarks.mission_sweep import classify
+
+    base = {"ok": False, "ugv_status": "converged", "defect": 1e-9, "violation": 0.0, "check": "ok",
+            "check_items": [], "violations": 0, "check_errors": ""}
+    assert classify({**base, "ok": True}) == ""
+    assert classify({**base, "ugv_status": "stalled", "defect": 5.4e-6}).startswith(
+        "UGV stall at an infeasible point (defect 5.4e-06")
+    assert classify({**base, "ugv_status": "stalled"}).startswith("UGV stall at a feasible point")
+    assert classify({**base, "ugv_status": "max_iterations", "check": "FAIL", "check_items": ["speed"],
+                     "violations": 2}).endswith("; check violation: speed (2 violations)")
+    assert classify({**base, "ugv_status": "subproblem_failed"}).startswith("UGV subproblem failure")
+    assert classify({**base, "check": "FAIL", "check_items": ["obstacle", "rendezvous"], "violations": 3}) == \
+        "check violation: obstacle, rendezvous (3 violations)"
+    assert classify({**base, "check": "error", "check_errors": "sorties or check raised ValueError: x"}) == \
+        "sortie failure: sorties or check raised ValueError: x"
+    assert classify({"seed": 3, "error": "RuntimeError: boom"}) == "task raised: RuntimeError: boom"
