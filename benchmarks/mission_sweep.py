@@ -112,9 +112,10 @@ _FEASIBLE = (1e-6, 1e-6)
 
 def classify(row: dict) -> str:
     """One line saying why a scenario failed (``""`` when it passed): the UGV
-    solve's outcome (a stall at an infeasible or a feasible point, the
-    iteration limit, a subproblem failure), else the kinds of check violation,
-    or the sorties raising."""
+    solve's outcome (a stall at a feasible point, at one short of the
+    tolerances ``_FEASIBLE`` by less than 10x, or at an infeasible one; the
+    iteration limit; a subproblem failure) and the check's outcome (the kinds
+    of violation, or the sorties raising)."""
     if "error" in row:
         return f"task raised: {row['error'][:120]}"
     if row["ok"]:
@@ -128,8 +129,10 @@ def classify(row: dict) -> str:
     else:
         check = "check ok"
     if status == "stalled":
-        feasible = row["defect"] <= _FEASIBLE[0] and row["violation"] <= _FEASIBLE[1]
-        return f"UGV stall at a{' feasible' if feasible else 'n infeasible'} point ({where}); {check}"
+        excess = max(row["defect"] / _FEASIBLE[0], row["violation"] / _FEASIBLE[1])
+        point = "a feasible point" if excess <= 1 else \
+            "a point short of the tolerances by < 10x" if excess <= 10 else "an infeasible point"
+        return f"UGV stall at {point} ({where}); {check}"
     if status == "max_iterations":
         return f"UGV max_iterations ({where}); {check}"
     if status.startswith("subproblem"):
@@ -144,6 +147,13 @@ def certificate_fields(cert: dict) -> dict:
     ``benchmarks.ipopt_certify``'s JSON)."""
     return {"ipopt_status": cert["status"], "ipopt_T_f": cert["T_f"], "ipopt_T_f_plugin": cert["T_f_plugin"],
             "ipopt_s": cert["seconds"], "ipopt_source": cert.get("source", ""), "ipopt_message": cert["message"]}
+
+
+def _certificate_of(row: dict) -> dict:
+    """The IPOPT fields of a row of ``benchmarks.ipopt_certify``'s JSON or of this benchmark's."""
+    if "ipopt_status" in row:
+        return {k: v for k, v in row.items() if k.startswith("ipopt_")}
+    return certificate_fields(row) if "status" in row else {}
 
 
 def _median(values: list[float]) -> float:
@@ -236,14 +246,18 @@ def main() -> None:
     parser.add_argument("--table", type=Path, default=None, metavar="JSON",
                         help="print the table of an earlier run's JSON (no planning)")
     parser.add_argument("--certificates", type=Path, default=None, metavar="JSON",
-                        help="with --table: take the IPOPT columns of these seeds from a benchmarks.ipopt_certify run")
+                        help="with --table: take the IPOPT columns of these seeds from a benchmarks.ipopt_certify "
+                             "run or another mission_sweep run (JSON or .partial.json)")
     args = parser.parse_args()
     if args.table is not None:
         payload = json.loads(args.table.read_text())
         rows = payload["rows"] if isinstance(payload, dict) else payload  # a run's JSON, or its .partial.json
         if args.certificates is not None:
-            certs = {c["seed"]: c for c in json.loads(args.certificates.read_text())["rows"] if "error" not in c}
-            rows = [{**r, **certificate_fields(certs[r["seed"]])} if r["seed"] in certs else r for r in rows]
+            payload = json.loads(args.certificates.read_text())
+            certs = {c["seed"]: c for c in (payload["rows"] if isinstance(payload, dict) else payload)
+                     if "error" not in c}
+            rows = [{**r, **_certificate_of(certs[r["seed"]])} if r["seed"] in certs else r for r in rows]
+        rows = [{**r, "failure": classify(r)} if "defect" in r else r for r in rows]
         print(markdown_table(sorted(rows, key=lambda r: r["seed"])))
         return
     try:

@@ -83,7 +83,7 @@ def test_failures_are_classified_by_the_ugv_outcome_then_the_check() -> None:
             "check_items": [], "violations": 0, "check_errors": ""}
     assert classify({**base, "ok": True}) == ""
     assert classify({**base, "ugv_status": "stalled", "defect": 5.4e-6}).startswith(
-        "UGV stall at an infeasible point (defect 5.4e-06")
+        "UGV stall at a point short of the tolerances by < 10x (defect 5.4e-06")
     assert classify({**base, "ugv_status": "stalled"}).startswith("UGV stall at a feasible point")
     assert classify({**base, "ugv_status": "max_iterations", "check": "FAIL", "check_items": ["speed"],
                      "violations": 2}).endswith("; check violation: speed (2 violations)")
@@ -93,3 +93,15 @@ def test_failures_are_classified_by_the_ugv_outcome_then_the_check() -> None:
     assert classify({**base, "check": "error", "check_errors": "sorties or check raised ValueError: x"}) == \
         "sortie failure: sorties or check raised ValueError: x"
     assert classify({"seed": 3, "error": "RuntimeError: boom"}) == "task raised: RuntimeError: boom"
+    assert classify({**base, "ugv_status": "stalled", "violation": 3e-4}).startswith(
+        "UGV stall at an infeasible point")
+
+
+def test_certificates_merge_from_either_benchmark() -> None:
+    from benchmarks.mission_sweep import _certificate_of
+
+    sweep_row = {"seed": 1, "ugv_status": "stalled", "ipopt_status": "continuous", "ipopt_T_f": 10.0, "ipopt_s": 3.0}
+    assert _certificate_of(sweep_row) == {"ipopt_status": "continuous", "ipopt_T_f": 10.0, "ipopt_s": 3.0}
+    cert_row = {"seed": 1, "status": "failed", "T_f": math.nan, "T_f_plugin": 9.0, "seconds": 4.0, "message": "m"}
+    assert _certificate_of(cert_row)["ipopt_status"] == "failed" and _certificate_of(cert_row)["ipopt_s"] == 4.0
+    assert _certificate_of({"seed": 1, "ugv_status": "converged"}) == {}
