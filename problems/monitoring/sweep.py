@@ -1,6 +1,6 @@
 """Robustness sweeps: plan and check many random scenarios on Dask.
 
-    ptr-mission sweep --count 20 --seed 0 [--scheduler tcp://host:8786] [--workers 2] [--out DIR]
+    ptr-mission sweep [--count 100 --seed 1000] [--style broad] [--scheduler tcp://host:8786] [--workers 2] [--out DIR]
 
 Each task draws scenario ``seed + i`` with :mod:`problems.monitoring.generate`,
 plans it (Algorithm 1, :func:`problems.monitoring.mission.plan_mission`) and
@@ -49,8 +49,9 @@ class SweepRow:
     attempts: int = 1
 
 
-def plan_and_check(seed: int, files: bool = False) -> dict[str, Any]:
-    """Draw, plan and check scenario ``seed`` (a Dask task: returns plain data).
+def plan_and_check(seed: int, files: bool = False, style: str = "broad") -> dict[str, Any]:
+    """Draw (``generate.random_scenario(seed, style=style)``), plan and check
+    scenario ``seed`` (a Dask task: returns plain data).
 
     With ``files``, the result also holds ``"files"``: the texts of the
     scenario (``scenario.toml``), the plan (``plan.json``) and its viewer
@@ -62,7 +63,7 @@ def plan_and_check(seed: int, files: bool = False) -> dict[str, Any]:
     from problems.monitoring.plan_file import plan_dict
 
     t0 = time.perf_counter()
-    scenario, data = random_scenario(seed)
+    scenario, data = random_scenario(seed, style=style)
     mission = plan_mission(scenario)
     plan = plan_dict(mission)
     report = check_plan(scenario, plan)

@@ -15,6 +15,7 @@ import functools
 from collections.abc import Sequence
 from pathlib import Path
 
+from problems.monitoring.generate import Style
 from problems.monitoring.outputs import StagedOutputs, write_atomically
 from problems.monitoring.progress import progress_bar, write_line
 from problems.monitoring.sweep import SweepResult, SweepRow, plan_and_check
@@ -33,12 +34,12 @@ class SweepFiles:
     """The outputs of a sweep of ``seeds`` into ``out`` (module docstring); its methods are
     :func:`~problems.monitoring.sweep.run_sweep`'s callbacks."""
 
-    #: The Dask task: plan and check a seed, and return its files' texts.
-    task = functools.partial(plan_and_check, files=True)
-
-    def __init__(self, out: Path, seeds: Sequence[int]) -> None:
+    def __init__(self, out: Path, seeds: Sequence[int], style: Style = "broad") -> None:
         self.out = Path(out)
         self.seeds = list(seeds)
+        self.style = style
+        #: The Dask task: plan and check a seed drawn in ``style``, and return its files' texts.
+        self.task = functools.partial(plan_and_check, files=True, style=style)
         self.index = self.out / INDEX
         self.rows: dict[int, SweepRow] = {}
         self.links: dict[int, str] = {}
@@ -77,7 +78,8 @@ class SweepFiles:
     def _index(self, summary: str = "") -> None:
         pending = [s for s in self.seeds if s not in self.rows]
         write_index(self.index, list(self.rows.values()), self.links, pending,
-                    title=f"Sweep of {len(self.seeds)} random scenarios (seeds {self.seeds[0]}-{self.seeds[-1]})",
+                    title=f"Sweep of {len(self.seeds)} random {self.style} scenarios "
+                          f"(seeds {self.seeds[0]}-{self.seeds[-1]})",
                     summary=summary)
 
     def write_index(self, result: SweepResult) -> Path:

@@ -88,7 +88,7 @@ def test_a_row_counts_backup_launches_as_not_optimized_and_keeps_the_ptr_status(
     ugv = SimpleNamespace(result=SimpleNamespace(status=ptr.Status.STALLED), iterations=40, solve_s=2.0, attempts=())
     sorties = tuple(SimpleNamespace(launch=launch(o), recovery=SimpleNamespace(optimized=True)) for o in (True, False))
     mission = Mission(scenario=scenario, law=None, ugv=ugv, sorties=sorties)
-    monkeypatch.setattr(generate, "random_scenario", lambda seed: (scenario, None))
+    monkeypatch.setattr(generate, "random_scenario", lambda seed, style="broad": (scenario, None))
     monkeypatch.setattr(mission_module, "plan_mission", lambda sc: mission)
     monkeypatch.setattr(plan_file, "plan_dict", lambda m: {"status": m.status, "T_f": 100.0})
     monkeypatch.setattr(check, "check_plan", lambda sc, plan: SimpleNamespace(ok=True, violations=[]))
@@ -98,13 +98,14 @@ def test_a_row_counts_backup_launches_as_not_optimized_and_keeps_the_ptr_status(
 
 
 def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -> None:
-    """``ptr-mission sweep`` end to end on 4 generated scenarios (seeds
+    """``ptr-mission sweep`` end to end on 4 reference-style generated scenarios (seeds
     1004-1007, 4-6 clusters, with and without obstacles) on a local Dask
     cluster: every one planned, converged and passing the independent check
     (the 100-scenario measurement is a benchmark, see benchmarks/README.md)."""
     from problems.monitoring.cli import main
 
-    code = main(["sweep", "--count", "4", "--seed", "1004", "--workers", "2", "--out", str(tmp_path)])
+    code = main(["sweep", "--count", "4", "--seed", "1004", "--style", "reference", "--workers", "2", "--out",
+                 str(tmp_path)])
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "sweep.json").read_text())
     rows = data["rows"]
