@@ -10,7 +10,8 @@ the cost, the scaled defect, the virtual control, the trust-region weight and
 whether the step was accepted, plus the status, the iteration count, T_f and
 the warm solve time. Every trace named by ``--compare`` (written by this same
 script, on another checkout) is drawn beside it in ``<out>/ugv_convergence.png``:
-the cost gap to the best final cost of all traces, and the defect.
+each cost relative to its own final value (two transcriptions may
+define the cost differently), and the defect.
 
 The script reads only what every core's ``Result`` has had (``history`` with
 ``cost``, ``defect``, ``vc``, ``w_tr``; ``accepted`` where the core records
@@ -68,24 +69,25 @@ def solve_reference(label: str) -> dict:
 
 
 def plot(traces: list[dict], path: Path) -> None:
-    """Cost gap (to the best final cost of all traces) and defect against the iteration."""
+    """Each trace's cost relative to its own final cost, and its defect, against the iteration."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    best = min(t["cost"] for t in traces)
     fig, (ax_gap, ax_def) = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
     for t in traces:
         cost = np.asarray(t["trace"]["cost"], float)
         accepted = np.asarray(t["trace"]["accepted"], bool)
         it = np.arange(1, cost.size + 1)
-        gap = np.abs(cost - best) / max(1.0, abs(best))
+        final = t["cost"]  # each trace against its own end: transcriptions may define the cost differently
+        gap = np.abs(cost - final) / max(abs(final), 1e-12)
         name = f"{t['label']}: {t['iterations']} it, {t['status']}, T_f {t['t_f']:.1f} s"
         line, = ax_gap.semilogy(it[accepted], np.where(gap[accepted] > 0, gap[accepted], np.nan), label=name)
         ax_def.semilogy(it[accepted], np.asarray(t["trace"]["defect"], float)[accepted], color=line.get_color())
-    ax_gap.set(xlabel="iteration", ylabel="|J - J_best| / max(1, |J_best|)", title="cost gap (accepted steps)")
+    ax_gap.set(xlabel="iteration", ylabel="|J - J_final| / |J_final|",
+               title="cost against its final value (accepted steps)")
     ax_def.set(xlabel="iteration", ylabel="max scaled defect", title="dynamics defect (accepted steps)")
     ax_gap.legend(fontsize=8)
     for ax in (ax_gap, ax_def):
