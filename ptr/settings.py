@@ -181,7 +181,7 @@ class Settings:
         verbose: print the iteration table.
     """
 
-    max_iterations: int = 200
+    max_iterations: int = 500
     trust_region: TrustRegion = field(default_factory=TrustRegion)
     tol_optimality: float = 1e-10
     tol_defect: float = 1e-6
