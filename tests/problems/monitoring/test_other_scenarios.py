@@ -15,10 +15,7 @@ from problems.monitoring.plan_file import plan_dict
     ("seed", "clusters", "obstacles"),
     [
         (1, 4, 3),  # 4 clusters, 3 obstacles, N = 28
-        pytest.param(2, 6, 0, id="2-6-0", marks=pytest.mark.xfail(strict=True, reason=(
-            "issue 13, known: the UGV plan crawls along a flat valley (steps of about 1 in scaled units, "
-            "rho about 0.6, the weight unchanged) and converges only after 220 iterations, past the "
-            "default budget of 200 (T_f 7698.1 s)"))),  # 6 clusters, no obstacle, N = 36
+        (2, 6, 0),  # 6 clusters, no obstacle, N = 36 (its UGV plan takes 220 iterations: a flat valley)
     ],
 )
 def test_generated_scenario_is_planned_and_passes_the_check(seed: int, clusters: int, obstacles: int) -> None:
