@@ -37,8 +37,10 @@ seconds-long dynamics), by default:
 plans leave the speed bound, the obstacles and the rendezvous sets between
 the nodes.
 
-The guess (:mod:`problems.monitoring.ugv_guess`) drives: it is the bicycle
-integrated under stop-and-go speeds and route-following steering.
+The guess is the route around the obstacles at 0.9 v_max
+(:func:`ugv_guess.polyline_guess`); ``guess="driven"`` gives the one that
+drives (:mod:`problems.monitoring.ugv_guess`: the bicycle integrated under
+stop-and-go speeds and route-following steering).
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
 
 
 def ugv_guess(scenario: Scenario, layout: WindowLayout, law: RecoveryLaw | None = None) -> ptr.Guess:
-    """The guess of :func:`ugv_problem` (:func:`ugv_guess.drive_guess`: stop and
+    """The driven guess of :func:`ugv_problem` (``guess="driven"``; :func:`ugv_guess.drive_guess`: stop and
     go along the route, integrated; ``p`` empty). ``law`` defaults to the
     scenario's UAV's (:func:`problems.monitoring.reachable.recovery_law`)."""
     from problems.monitoring.reachable import recovery_law
@@ -169,7 +171,7 @@ def ugv_problem(
     accel_scale: float | None = None,
     driven: DrivenGuess | None = None,
     chords: int | None = None,
-    guess: str = "driven",
+    guess: str = "polyline",
     obstacles: str = "keep_out",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
@@ -186,10 +188,14 @@ def ugv_problem(
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
 
-    ``guess``: ``"driven"`` (:func:`ugv_guess.drive_guess`), or
-    ``"polyline"``, the former kind of guess (the route at 0.9 v_max, window
-    nodes parked, zero inputs: not dynamically consistent;
-    :func:`ugv_guess.polyline_guess`), for comparison.
+    ``guess``: ``"polyline"`` (the default: the route at 0.9 v_max, window
+    nodes parked, zero inputs, not dynamically consistent;
+    :func:`ugv_guess.polyline_guess`), or ``"driven"``
+    (:func:`ugv_guess.drive_guess`: the bicycle integrated along the route).
+    The driven guess takes the reference to 18 iterations (63 from the
+    polyline), but on generated scenarios 3 of 6 ended unconverged from it
+    against 1 of 6 from the polyline (benchmarks/README.md, section 9), so it
+    is not the default.
 
     ``obstacles``: ``"keep_out"`` (:mod:`keep_out`, the whole path), or
     ``"sagitta"``, the former transcription for comparison: the ellipses
@@ -202,11 +208,11 @@ def ugv_problem(
     obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
-    if guess == "polyline":
-        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
-        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="asked for"))
-    elif guess != "driven":
+    if guess not in ("polyline", "driven"):
         raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")
+    if driven is None and guess == "polyline":
+        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
+        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="the polyline guess"))
     driven = driven or drive_guess(scenario, law, layout.windows, layout.rendezvous)
     guess = driven.guess
     T_ref = float(np.sum(guess.s))
