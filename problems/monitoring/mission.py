@@ -144,7 +144,7 @@ def plan_ugv(
     verbose: bool = False,
     settings: ptr.Settings | None = None,
     layout: WindowLayout | None = None,
-    guess: str = "polyline",
+    guess: str = "driven",
     obstacles: str = "keep_out",
 ) -> UgvPlan:
     """Step 2 of Algorithm 1: solve (26) for ``scenario`` (``guess``, ``obstacles``: see :func:`ugv.ugv_problem`)."""

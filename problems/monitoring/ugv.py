@@ -37,10 +37,10 @@ seconds-long dynamics), by default:
 plans leave the speed bound, the obstacles and the rendezvous sets between
 the nodes.
 
-The guess is the route around the obstacles at 0.9 v_max
-(:func:`ugv_guess.polyline_guess`); ``guess="driven"`` gives the one that
-drives (:mod:`problems.monitoring.ugv_guess`: the bicycle integrated under
-stop-and-go speeds and route-following steering).
+The guess drives (:mod:`problems.monitoring.ugv_guess`: the bicycle
+integrated under stop-and-go speeds and route-following steering);
+``guess="polyline"`` gives the route at 0.9 v_max instead
+(:func:`ugv_guess.polyline_guess`).
 """
 
 from __future__ import annotations
@@ -171,7 +171,7 @@ def ugv_problem(
     accel_scale: float | None = None,
     driven: DrivenGuess | None = None,
     chords: int | None = None,
-    guess: str = "polyline",
+    guess: str = "driven",
     obstacles: str = "keep_out",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
@@ -188,14 +188,13 @@ def ugv_problem(
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
 
-    ``guess``: ``"polyline"`` (the default: the route at 0.9 v_max, window
-    nodes parked, zero inputs, not dynamically consistent;
-    :func:`ugv_guess.polyline_guess`), or ``"driven"``
-    (:func:`ugv_guess.drive_guess`: the bicycle integrated along the route).
-    The driven guess takes the reference to 18 iterations (63 from the
-    polyline), but on generated scenarios 3 of 6 ended unconverged from it
-    against 1 of 6 from the polyline (benchmarks/README.md, section 9), so it
-    is not the default.
+    ``guess``: ``"driven"`` (the default, :func:`ugv_guess.drive_guess`: the
+    bicycle integrated along the route), or ``"polyline"`` (the route at
+    0.9 v_max, window nodes parked, zero inputs, not dynamically consistent;
+    :func:`ugv_guess.polyline_guess`). The driven guess takes the reference
+    to 18 iterations (63 from the polyline). Of 9 generated scenarios, 3
+    ended unconverged from it and 2 from the polyline, but not the same
+    ones (benchmarks/README.md, section 9).
 
     ``obstacles``: ``"keep_out"`` (:mod:`keep_out`, the whole path), or
     ``"sagitta"``, the former transcription for comparison: the ellipses
