@@ -37,8 +37,10 @@ seconds-long dynamics), by default:
 plans leave the speed bound, the obstacles and the rendezvous sets between
 the nodes.
 
-The guess (:mod:`problems.monitoring.ugv_guess`) drives: it is the bicycle
-integrated under stop-and-go speeds and route-following steering.
+The guess drives (:mod:`problems.monitoring.ugv_guess`: the bicycle
+integrated under stop-and-go speeds and route-following steering);
+``guess="polyline"`` gives the route at 0.9 v_max instead
+(:func:`ugv_guess.polyline_guess`).
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
 
 
 def ugv_guess(scenario: Scenario, layout: WindowLayout, law: RecoveryLaw | None = None) -> ptr.Guess:
-    """The guess of :func:`ugv_problem` (:func:`ugv_guess.drive_guess`: stop and
+    """The driven guess of :func:`ugv_problem` (``guess="driven"``; :func:`ugv_guess.drive_guess`: stop and
     go along the route, integrated; ``p`` empty). ``law`` defaults to the
     scenario's UAV's (:func:`problems.monitoring.reachable.recovery_law`)."""
     from problems.monitoring.reachable import recovery_law
@@ -186,10 +188,13 @@ def ugv_problem(
 
     The static parameters ``p[N_m]`` are ``gamma_e^(j) / gamma_max``.
 
-    ``guess``: ``"driven"`` (:func:`ugv_guess.drive_guess`), or
-    ``"polyline"``, the former kind of guess (the route at 0.9 v_max, window
-    nodes parked, zero inputs: not dynamically consistent;
-    :func:`ugv_guess.polyline_guess`), for comparison.
+    ``guess``: ``"driven"`` (the default, :func:`ugv_guess.drive_guess`: the
+    bicycle integrated along the route), or ``"polyline"`` (the route at
+    0.9 v_max, window nodes parked, zero inputs, not dynamically consistent;
+    :func:`ugv_guess.polyline_guess`). The driven guess takes the reference
+    to 18 iterations (63 from the polyline). Of 9 generated scenarios, 3
+    ended unconverged from it and 2 from the polyline, but not the same
+    ones (benchmarks/README.md, section 9).
 
     ``obstacles``: ``"keep_out"`` (:mod:`keep_out`, the whole path), or
     ``"sagitta"``, the former transcription for comparison: the ellipses
@@ -202,11 +207,11 @@ def ugv_problem(
     obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
-    if guess == "polyline":
-        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
-        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="asked for"))
-    elif guess != "driven":
+    if guess not in ("polyline", "driven"):
         raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")
+    if driven is None and guess == "polyline":
+        g = polyline_guess(scenario, layout.windows, layout.rendezvous)
+        driven = DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason="the polyline guess"))
     driven = driven or drive_guess(scenario, law, layout.windows, layout.rendezvous)
     guess = driven.guess
     T_ref = float(np.sum(guess.s))
