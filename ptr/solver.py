@@ -360,6 +360,15 @@ class Solver:
             predicted, rho = float("nan"), (float("nan") if not trial.problem else -np.inf)
         phi_trial = merit(trial.cost, trial.infeas, mu)
         units = state.cost_scale
+        if (state.trusted and not accepted and not trial.problem
+                and _settled(predicted / units, state.w_tr, state.cost, state.cost_scale, settings)
+                and (phi_trial - phi_ref) / units <= _noise(state.cost, state.cost_scale, settings)
+                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual
+                and _excess(trial.infeas, settings) < _excess(state.infeas, settings)):
+            # At the stopping test's own scale the ratio is rounding, not a
+            # verdict: a step that meets its linearization (no virtual control)
+            # and brings the point closer to feasibility is taken.
+            accepted, w_next = True, state.w_tr
         record = IterationRecord(
             iteration=state.iteration + 1, accepted=accepted, cost=trial.cost,
             merit=phi_trial / units, predicted=predicted / units, actual=(phi_ref - phi_trial) / units,
@@ -388,18 +397,20 @@ class Solver:
         # The predicted decrease, scaled to the starting weight: a small step
         # that a stiffened trust region forced is not a stationary point.
         optimal = (record.subproblem.usable
-                   and record.predicted * max(1.0, record.w_tr / rule.w_tr) <= settings.tol_optimality
-                   * max(1.0, abs(state.cost) / state.cost_scale))
+                   and _settled(record.predicted, record.w_tr, state.cost, state.cost_scale, settings, rule))
         if optimal and (record.accepted or state.trusted):
             here = state.infeas if not record.accepted else None
             if _feasible(here, record, settings):
                 return Status.CONVERGED, (f"{Status.CONVERGED.message} (predicted decrease "
                                           f"{record.predicted:.1e} of the normalized cost)")
-            if not record.accepted or record.vc > settings.tol_virtual or record.vb > settings.tol_virtual:
+            if record.vc > settings.tol_virtual or record.vb > settings.tol_virtual:
                 # Nothing left to gain, and the linearization cannot reach feasibility.
-                return Status.STALLED, (f"iteration {record.iteration}: {Status.STALLED.message} (defect "
-                                        f"{state.infeas.defect_max:.2e}, violation {state.infeas.violation_max:.2e}, "
-                                        f"virtual control {record.vc:.2e})")
+                return Status.STALLED, (f"iteration {record.iteration}: no step the linearization can see "
+                                        "improves the merit function, and it cannot reach feasibility (its "
+                                        "virtual control or buffers stay in use): a local minimum of the "
+                                        "infeasibility; the problem may be infeasible, or try a better guess "
+                                        f"(defect {state.infeas.defect_max:.2e}, violation "
+                                        f"{state.infeas.violation_max:.2e}, virtual control {record.vc:.2e})")
         if not record.accepted and record.w_tr >= rule.w_tr_max:
             if state.last_issue.startswith("non-finite"):
                 return Status.NONFINITE, f"iteration {record.iteration}: {state.last_issue}"
@@ -499,6 +510,26 @@ def _ratio(phi_ref: float, phi_new: float, predicted: float, problem: str) -> fl
         return actual / predicted
     scale = max(abs(phi_ref), 1.0)
     return 1.0 if abs(actual) <= 1e-12 * scale and abs(predicted) <= 1e-12 * scale else -np.inf
+
+
+def _noise(cost: float, cost_scale: float, settings: Settings) -> float:
+    """The stopping test's scale of a merit change, in normalized cost units."""
+    return settings.tol_optimality * max(1.0, abs(cost) / cost_scale)
+
+
+def _settled(predicted: float, w_tr: float, cost: float, cost_scale: float, settings: Settings,
+             rule: Any = None) -> bool:
+    """The stopping test's optimality part: the predicted decrease (normalized),
+    scaled up by how much the trust region was stiffened from its start (a
+    small step that a stiff trust region forced is not a stationary point),
+    is at most :func:`_noise`."""
+    rule = settings.trust_region if rule is None else rule
+    return predicted * max(1.0, w_tr / rule.w_tr) <= _noise(cost, cost_scale, settings)
+
+
+def _excess(infeas: Infeasibility, settings: Settings) -> float:
+    """How far a point is from the feasibility tolerances (1 = at them)."""
+    return max(infeas.defect_max / settings.tol_defect, infeas.violation_max / settings.tol_feasibility)
 
 
 def _feasible(infeas: Infeasibility | None, record: IterationRecord, settings: Settings) -> bool:
