@@ -19,10 +19,19 @@ from problems.monitoring.ugv_guess import drive_guess
 
 
 def _scenario(which):
-    return load_scenario(CASE_STUDY) if which == "reference" else random_scenario(which)[0]
+    if which == "reference":
+        return load_scenario(CASE_STUDY)
+    seed, style = which
+    return random_scenario(seed, style=style)[0]
 
 
-@pytest.mark.parametrize("which", ["reference", 1, 2, 1003])
+@pytest.mark.parametrize("which", [
+    "reference", (1, "reference"), (2, "reference"), (1003, "reference"), (1, "broad"),
+    pytest.param((1003, "broad"), marks=pytest.mark.xfail(strict=True, reason=(
+        "known: on this broad draw the driven guess has an interval of 0.88 s, under the 1 s floor of "
+        "s_k (PTR starts from it all the same: a guess off the convex constraints takes its first step "
+        "untested)"))),
+], ids=str)
 def test_the_guess_drives(which, law) -> None:
     scenario = _scenario(which)
     layout = window_layout(scenario, law)
