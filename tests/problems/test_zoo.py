@@ -35,7 +35,7 @@ KNOWN_FAILURES: dict[str, str] = {
         "the guess is at rest (v = 0), where the linearization cannot move the car sideways; "
         "STALLED with the lateral defect in the virtual control"),
     "orbit_raising": (
-        "CONVERGED to a feasible point of r(t_f) = 1.24 against the certified 1.5245 (a local optimum "
+        "CONVERGED to a feasible point of r(t_f) = 1.385 against the certified 1.5245 (a local optimum "
         "or an early stop; with curvature off and the identity trust metric it reaches 1.5235)"),
 }
 
