@@ -397,7 +397,7 @@ class Solver:
         # The predicted decrease, scaled to the starting weight: a small step
         # that a stiffened trust region forced is not a stationary point.
         optimal = (record.subproblem.usable
-                   and _settled(record.predicted, record.w_tr, state.cost, state.cost_scale, settings, rule))
+                   and _settled(record.predicted, record.w_tr, state.cost, state.cost_scale, settings))
         if optimal and (record.accepted or state.trusted):
             here = state.infeas if not record.accepted else None
             if _feasible(here, record, settings):
@@ -517,14 +517,12 @@ def _noise(cost: float, cost_scale: float, settings: Settings) -> float:
     return settings.tol_optimality * max(1.0, abs(cost) / cost_scale)
 
 
-def _settled(predicted: float, w_tr: float, cost: float, cost_scale: float, settings: Settings,
-             rule: Any = None) -> bool:
+def _settled(predicted: float, w_tr: float, cost: float, cost_scale: float, settings: Settings) -> bool:
     """The stopping test's optimality part: the predicted decrease (normalized),
     scaled up by how much the trust region was stiffened from its start (a
     small step that a stiff trust region forced is not a stationary point),
     is at most :func:`_noise`."""
-    rule = settings.trust_region if rule is None else rule
-    return predicted * max(1.0, w_tr / rule.w_tr) <= _noise(cost, cost_scale, settings)
+    return predicted * max(1.0, w_tr / settings.trust_region.w_tr) <= _noise(cost, cost_scale, settings)
 
 
 def _excess(infeas: Infeasibility, settings: Settings) -> float:
