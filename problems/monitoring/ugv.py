@@ -28,10 +28,16 @@ seconds-long dynamics), by default:
   in the constraint, is cut into pieces whose chords keep clear of every
   ellipse by their own bound on the path's distance from the chord
   (:mod:`problems.monitoring.keep_out` states the guarantee);
-* during each window, every target's rendezvous set (20) holds at
-  ``rendezvous_constraint_points(BETWEEN_NODES)`` points inside every window
-  interval on the integrated state (``gamma_e`` is the problem's static
-  parameter vector, so these constraints can use it).
+* during each window, every target's rendezvous set (20) holds on the whole
+  path: each window interval's path, integrated in the constraint, is cut
+  into pieces whose ends keep inside every set by the pieces' own bound on
+  the path's distance from the chord
+  (:mod:`problems.monitoring.rendezvous_path` states the guarantee;
+  ``gamma_e`` is the problem's static parameter vector, so these
+  constraints can use it). ``rendezvous="points"`` gives the former
+  transcription for comparison: the sets shrunk by ``RENDEZVOUS_MARGIN`` at
+  ``rendezvous_constraint_points(BETWEEN_NODES)`` points per window
+  interval, which a path can leave between two points.
 
 ``between_nodes=0`` gives the paper's node-wise (24)-(25) for comparison; its
 plans leave the speed bound, the obstacles and the rendezvous sets between
@@ -55,6 +61,7 @@ import numpy as np
 import ptr
 from problems.monitoring.keep_out import keep_out_constraint
 from problems.monitoring.reachable import RecoveryLaw
+from problems.monitoring.rendezvous_path import WINDOW_CHORDS, rendezvous_path_constraint
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows, drive_guess, polyline_guess
 
@@ -173,6 +180,7 @@ def ugv_problem(
     chords: int | None = None,
     guess: str = "driven",
     obstacles: str = "keep_out",
+    rendezvous: str = "chords",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -202,6 +210,8 @@ def ugv_problem(
     every interval, the intervals outside the windows capped in length so
     that the margin bounds the chord sagitta between the points.
     """
+    if rendezvous not in ("chords", "points"):
+        raise ValueError(f"ugv_problem: rendezvous must be 'chords' or 'points', not {rendezvous!r}")
     if obstacles not in ("keep_out", "sagitta"):
         raise ValueError(f"ugv_problem: obstacles must be 'keep_out' or 'sagitta', not {obstacles!r}")
     obstacle_mode = obstacles
@@ -317,17 +327,24 @@ def ugv_problem(
                 / v_max,
                 per_interval=True,
             ),
-            *(
-            ptr.NonconvexConstraint(
-                name=f"rendezvous_{c.index}",
-                fn=in_rendezvous_sets(c),
-                nodes=list(range(k1, k2 + 1)),
-                at_nodes=False,  # convex constraints at the window nodes
-                between_nodes=rendezvous_constraint_points(between_nodes),
-            )
-            for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True)
-            ),
         )
+        if rendezvous == "chords":
+            continuous += tuple(
+                rendezvous_path_constraint(f"rendezvous_{c.index}", c.targets, c.target_ids, Pc, Pe_n, window,
+                                           L_wb, WINDOW_CHORDS)
+                for c, window in zip(scenario.clusters, layout.windows, strict=True)
+            )
+        else:
+            continuous += tuple(
+                ptr.NonconvexConstraint(
+                    name=f"rendezvous_{c.index}",
+                    fn=in_rendezvous_sets(c),
+                    nodes=list(range(k1, k2 + 1)),
+                    at_nodes=False,  # convex constraints at the window nodes
+                    between_nodes=rendezvous_constraint_points(between_nodes),
+                )
+                for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True)
+            )
     return ptr.Problem(
         name="ugv",
         nx=4,

@@ -99,8 +99,9 @@ def test_a_row_counts_backup_launches_as_not_optimized_and_keeps_the_ptr_status(
 
 #: Seeds of the sweep below that today's planner gets wrong, and how (issue 13
 #: open): the check catches each, so the sweep reports it as failed.
-KNOWN_SWEEP_FAILURES = {
-    1005: "(20)",  # the UGV path leaves a rendezvous set between window nodes 14 and 15 by 0.7 %
+KNOWN_SWEEP_FAILURES: dict[int, str] = {
+    # 1005 left a rendezvous set between window nodes 14 and 15 by 0.7 % until the
+    # window path carried the sets exactly (problems/monitoring/rendezvous_path.py).
 }
 
 

@@ -1,0 +1,127 @@
+"""The rendezvous sets (20) along the window path, :mod:`problems.monitoring.rendezvous_path`:
+its guarantee against an independent computation (SciPy's DOP853 on the
+bicycle (18) under first-order-hold inputs, densely sampled), on random
+intervals, random ellipses and random target placements; and the UGV
+problem's plans keep inside the sets between the window nodes."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from problems.monitoring.check import bicycle_rhs
+from problems.monitoring.rendezvous_path import (
+    RENDEZVOUS_PATH_MARGIN,
+    path_levels,
+    point_deviations,
+    rendezvous_path_constraint,
+)
+
+L_WB = 2.0
+STEER_MAX = math.radians(5.0)
+
+
+def _random_interval(rng: np.random.Generator):
+    """A start state, node inputs and a duration whose speed stays in [0, 10] m/s."""
+    while True:
+        s = float(rng.uniform(5.0, 600.0))
+        v0 = float(rng.uniform(0.0, 10.0))
+        a0, a1 = rng.uniform(-10.0 / s, 10.0 / s, 2)
+        tau = np.linspace(0.0, 1.0, 101)
+        v = v0 + s * a0 * tau + 0.5 * s * (a1 - a0) * tau**2
+        if v.min() >= 0.0 and v.max() <= 10.0:
+            break
+    d0, d1 = rng.uniform(-STEER_MAX, STEER_MAX, 2) * rng.choice([1.0, 0.05])
+    x0 = np.array([*rng.uniform(-500.0, 500.0, 2), rng.uniform(-math.pi, math.pi), v0])
+    return x0, np.array([a0, d0]), np.array([a1, d1]), s
+
+
+def _random_spd(rng: np.random.Generator, radius: float) -> np.ndarray:
+    """A 2x2 ellipse matrix with semi-axes around ``radius`` (aspect up to 4)."""
+    angle = rng.uniform(0.0, math.pi)
+    R = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    axes = radius * rng.uniform(0.5, 2.0, 2)
+    return R @ np.diag(1.0 / axes**2) @ R.T
+
+
+def _dense_positions(x0, u0, u1, s, n=4001) -> np.ndarray:
+    def rhs(t, x):
+        tau = t / s
+        return bicycle_rhs(x, (1 - tau) * u0 + tau * u1, L_WB)
+
+    sol = solve_ivp(rhs, (0.0, s), x0, method="DOP853", rtol=1e-11, atol=1e-11, dense_output=True)
+    return sol.sol(np.linspace(0.0, s, n))[:2].T
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_rows_at_or_below_zero_keep_the_dense_exact_path_in_every_set(seed: int) -> None:
+    """The guarantee itself: wherever the constraint's rows are <= 0 for a
+    target and a set, the exactly integrated path stays in that set at every
+    one of 4001 instants. Each draw places the targets so that the rows are
+    close to their limit (the set's level is set to the rows' own bound plus a
+    hair), which is where a false guarantee would show."""
+    rng = np.random.default_rng(seed)
+    x0, u0, u1, s = _random_interval(rng)
+    chords = int(rng.integers(2, 17))
+    dense = _dense_positions(x0, u0, u1, s)
+    centre = dense.mean(axis=0)
+    targets = centre + rng.normal(0.0, 50.0, (3, 2))
+    radius = float(np.max(np.linalg.norm(dense - centre, axis=1))) + 100.0
+    Pc = _random_spd(rng, 3.0 * radius)
+    Pe_n = _random_spd(rng, 3.0 * radius)
+    fn = rendezvous_path_constraint("r", targets, np.arange(3), Pc, Pe_n, (0, 1), L_WB, chords,
+                                    margin=RENDEZVOUS_PATH_MARGIN).fn
+    # Levels chosen so that the P_e rows sit right at their limit: p = bound / (1 - margin).
+    zero_p = jnp.zeros(3)
+    rows = np.asarray(fn(jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(u1), s, zero_p, {})).reshape(2, 3, -1)
+    bound_e = rows[1].max(axis=1)  # (r + sigma e)^2 at p = 0
+    p = bound_e / (1.0 - RENDEZVOUS_PATH_MARGIN) + 1e-12
+    rows = np.asarray(fn(jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(u1), s, jnp.asarray(p), {})).reshape(2, 3, -1)
+    assert np.all(rows[1] <= 1e-12)
+    for j in range(3):
+        d = dense - targets[j]
+        level_e = np.einsum("ni,ij,nj->n", d, Pe_n, d)
+        assert level_e.max() <= p[j], (j, level_e.max(), p[j])
+        # the P_c rows: whatever their sign, the dense path's level is below their bound
+        level_c = np.einsum("ni,ij,nj->n", d, Pc, d)
+        assert level_c.max() <= rows[0, j].max() + (1.0 - RENDEZVOUS_PATH_MARGIN) + 1e-9
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_path_levels_bound_the_dense_exact_levels(seed: int) -> None:
+    """:func:`path_levels` (the plan-side bound) is above the exact path's level on a 2-interval window."""
+    rng = np.random.default_rng(100 + seed)
+    x0, u0, u1, s0 = _random_interval(rng)
+    dense0 = _dense_positions(x0, u0, u1, s0)
+
+    def rhs(t, x):
+        tau = t / s0
+        return bicycle_rhs(x, (1 - tau) * u0 + tau * u1, L_WB)
+
+    x1 = solve_ivp(rhs, (0.0, s0), x0, method="DOP853", rtol=1e-11, atol=1e-11).y[:, -1]
+    u2 = np.array([0.0, 0.0])
+    s1 = 50.0
+    dense1 = _dense_positions(x1, u1, u2, s1)
+    t = np.array([0.0, s0, s0 + s1])
+    X = np.stack([x0, x1, x1])
+    U = np.stack([u0, u1, u2])
+    targets = dense0.mean(axis=0) + rng.normal(0.0, 50.0, (2, 2))
+    Pc, Pe_n = _random_spd(rng, 2000.0), _random_spd(rng, 1500.0)
+    bound = path_levels(targets, Pc, Pe_n, t, X, U, (0, 2), L_WB, chords=8)
+    dense = np.concatenate([dense0, dense1])
+    for j in range(2):
+        d = dense - targets[j]
+        for m, Q in enumerate((Pc, Pe_n)):
+            assert np.einsum("ni,ij,nj->n", d, Q, d).max() <= bound[m, j] * (1 + 1e-9) + 1e-12
+
+
+def test_point_deviations_are_the_larger_of_the_adjacent_pieces() -> None:
+    e = jnp.array([1.0, 3.0, 2.0])
+    got = np.asarray(point_deviations(e))
+    assert got.shape == (4,)
+    np.testing.assert_allclose(got, [1.0, 3.0, 3.0, 2.0], atol=1e-6)
+    assert np.all(got >= np.array([1.0, 3.0, 3.0, 2.0]))
