@@ -300,7 +300,7 @@ class Solver:
         ref = check_guess(pb, guess if guess is not None else pb.guess(constants))
         model = self._evaluate(ref, constants)
         ref_h = self.scaling.to_scaled(*ref)
-        cost, trusted = self.subproblem.evaluate_at(ref_h, model)
+        cost, trusted = self.subproblem.evaluate_at(ref_h, model, constants)
         scale = abs(cost) if np.isfinite(cost) and abs(cost) >= COST_SCALE_FLOOR else 1.0
         infeas = infeasibility(pb, model)
         issue = _nonfinite(pb, model, 0.0 if np.isnan(cost) and trusted is False else cost)

@@ -485,6 +485,11 @@ class Subproblem:
             R = np.zeros((packed[block.tag].shape[0], a, a)) if curvature is None else np.asarray(curvature[block.tag])
             block.coeff.value = R.reshape(-1, a)
             block.offset.value = -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1)
+        self._set_reference(ref_h, constants)
+
+    def _set_reference(self, ref_h: tuple[np.ndarray, ...], constants: dict[str, np.ndarray]) -> None:
+        """The parameters a plugin's convex terms may read: the reference in
+        physical units (``v.ref``) and the runtime constants (``v.c``)."""
         sc = self.scaling
         Xh_ref, Uh_ref, sh_ref, ph_ref = ref_h
         self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
@@ -511,12 +516,17 @@ class Subproblem:
             param.value = root
             ref_param.value = root * ref
 
-    def evaluate_at(self, ref_h: tuple[np.ndarray, ...], model: Model, tol: float = 1e-6) -> tuple[float, bool]:
-        """``(J, meets)`` at the scaled point ``ref_h``: the true cost (convex
-        terms plus the non-convex costs of ``model``, ``nan`` when the convex
-        cost needs the plugin's extra variables) and whether the point meets
-        the convex constraints (within ``tol``), i.e. can be a reference the
-        merit function judges steps from."""
+    def evaluate_at(self, ref_h: tuple[np.ndarray, ...], model: Model, constants: dict[str, np.ndarray],
+                    tol: float = 1e-6) -> tuple[float, bool]:
+        """``(J, meets)`` at the scaled point ``ref_h`` with the runtime
+        ``constants``: the true cost (convex terms plus the non-convex costs of
+        ``model``, ``nan`` when the convex cost needs the plugin's extra
+        variables) and whether the point meets the convex constraints (within
+        ``tol``), i.e. can be a reference the merit function judges steps
+        from. The constants and the reference are set first: the convex terms
+        must not see the previous solve's (a solve is a function of its own
+        inputs only)."""
+        self._set_reference(ref_h, constants)
         for var, value in zip((self.Xh, self.Uh, self.sh, self.ph), ref_h, strict=True):
             if var is not None:
                 var.value = np.asarray(value, float)

@@ -72,6 +72,40 @@ def test_runtime_constants_change_without_recompiling() -> None:
         solver.solve(constants={"distance": np.array([1.0])})
 
 
+def test_a_solve_depends_on_its_own_constants_only() -> None:
+    """A solve is a function of its inputs: the same constants give the same
+    iterates bit for bit, whether the compiled solver is fresh or has just
+    solved for other constants (the guess used to be judged against the
+    previous solve's constants, or the zeros of the compilation)."""
+    N, T = 16, 2.0
+
+    def guess(c):
+        tau = np.linspace(0, 1, N + 1)
+        return ptr.Guess(X=np.stack([c["d"][0] * tau, c["d"][0] / T * tau], 1), U=np.zeros((N + 1, 1)),
+                         s=np.full(N, T / N), p=np.zeros(0))
+
+    problem = ptr.Problem(
+        name="pendulum_swing", nx=2, nu=1, N=N, guess=guess,
+        dynamics=lambda x, u, p, c: jnp.array([x[1], u[0] - 2.0 * jnp.sin(x[0])]),
+        time_mode=ptr.TimeMode.FIXED, final_time=T, initial_state=np.zeros(2),
+        constants={"d": np.array([1.0])},
+        convex_constraints=lambda v: [v.X[N, 0] == v.c["d"][0], v.X[N, 1] == v.c["d"][0] / T],
+        convex_cost=lambda v: min_energy_double_integrator.foh_energy(v.U, T / N),
+    )
+    settings = ptr.Settings(verbose=False)
+    reused = ptr.Solver(problem, settings)
+    runs = [reused.solve(constants={"d": np.array([d])}) for d in (2.0, 1.0, 2.0)]
+    fresh = ptr.Solver(problem, settings).solve(constants={"d": np.array([2.0])})
+    for other in (runs[2], fresh):
+        assert other.iterations == runs[0].iterations
+        np.testing.assert_array_equal(other.X, runs[0].X)
+        np.testing.assert_array_equal(other.U, runs[0].U)
+        np.testing.assert_array_equal([r.predicted for r in other.history], [r.predicted for r in runs[0].history])
+    assert all(r.converged for r in runs)
+    assert np.isfinite(runs[0].history[0].predicted)  # the guess meets the convex constraints: it is judged
+    assert not np.array_equal(runs[1].X, runs[0].X)
+
+
 def test_infeasible_subproblem_is_a_status_not_an_exception() -> None:
     base = min_energy_double_integrator.make()
     problem = dataclasses.replace(base, convex_constraints=lambda v: [v.X[5, 0] >= 2, v.X[5, 0] <= 1])
