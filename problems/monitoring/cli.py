@@ -1,6 +1,6 @@
 """The ``ptr-mission`` command.
 
-    ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
+    ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet] [--workers W]
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
@@ -12,7 +12,9 @@ sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
 figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a
 hidden folder and moved into place together once written (a failed or killed
 run leaves the previous outputs untouched). It ends with the independent check
-of the plan it wrote.
+of the plan it wrote. The sorties, independent once the UGV is planned, are
+solved on ``--workers`` processes (default: 2, or 1 on a one-core machine),
+with the same results as on one.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
@@ -33,6 +35,7 @@ pass the check, else 1. ``view`` writes the interactive viewer of a plan
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -55,6 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--node-only", action="store_true",
                       help="enforce the UGV's obstacles and speed bound at the nodes only (for comparison)")
     plan.add_argument("--quiet", action="store_true", help="do not print the UGV iteration table")
+    plan.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                      help="processes for the UAV sorties (default: 2, or 1 on a one-core machine)")
     check = sub.add_parser("check", help="check a plan file independently against its scenario")
     check.add_argument("scenario", help="scenario TOML")
     check.add_argument("plan", help="plan.json")
@@ -95,6 +100,9 @@ def _sortie_line(s) -> str:
 def _plan(args: argparse.Namespace) -> int:
     from problems.monitoring.scenario import ScenarioError, load_scenario
 
+    if args.workers < 1:
+        print(f"ptr-mission: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as err:
@@ -122,6 +130,7 @@ def _plan(args: argparse.Namespace) -> int:
         verbose=not args.quiet,
         on_sortie=lambda s: print(_sortie_line(s), flush=True),
         between_nodes=0 if args.node_only else None,
+        workers=args.workers,
     )
     ugv = mission.ugv.result
     tries = len(mission.ugv.attempts)

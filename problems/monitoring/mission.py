@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import multiprocessing as mp
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -236,42 +238,121 @@ class Mission:
         return self.ugv.result.status.label
 
 
+@dataclass(frozen=True)
+class SortieTask:
+    """What one target's sortie needs from the UGV plan: UAV ``uav`` (the
+    target's place in its cluster) serves target ``target`` of cluster
+    ``cluster`` at ``p_m``, to be recovered at ``p_r`` (the UGV's position at
+    the window's end ``t_r``) within ``gamma``, launched no earlier than
+    ``t_lo`` (when it is back on the UGV from its previous sortie)."""
+
+    uav: int
+    target: int
+    cluster: int
+    p_m: np.ndarray
+    p_r: np.ndarray
+    t_r: float
+    gamma: float
+    t_lo: float
+
+
+def sortie_tasks(scenario: Scenario, ugv: UgvPlan) -> list[SortieTask]:
+    """Every target's :class:`SortieTask`, in visiting order. Each depends on
+    the UGV plan only (a UAV is back on the UGV at the end of its previous
+    cluster's window), so the sorties are independent of each other."""
+    free_at = np.full(scenario.uav_count, scenario.T0)  # when each UAV is back on the UGV
+    tasks = []
+    for cluster, (_, k2) in zip(scenario.clusters, ugv.windows, strict=True):
+        t_r = float(ugv.t[k2])
+        for i, (j, p_m) in enumerate(zip(cluster.target_ids, cluster.targets, strict=True)):
+            tasks.append(SortieTask(i, j, cluster.index, np.asarray(p_m, float), ugv.X[k2, :2].copy(), t_r,
+                                    float(ugv.gamma[j]), float(free_at[i])))
+            free_at[i] = t_r
+    return tasks
+
+
+class SortiePlanner:
+    """Steps 3-4 of Algorithm 1 for one target at a time: the compiled
+    recovery (28) and launch (29) solvers of one mission, built once."""
+
+    def __init__(self, scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan) -> None:
+        w_tr, w_er = scenario.recovery_weights
+        w_tl, w_el = scenario.launch_weights
+        self.law, self.ugv = law, ugv
+        self.recovery = RecoveryPlanner(law, w_time=w_tr, w_energy=w_er)
+        self.launch = LaunchPlanner(scenario.uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
+
+    def plan(self, task: SortieTask) -> Sortie:
+        """The recovery, then the launch toward it, of ``task``."""
+        t_start = time.perf_counter()
+        ugv, launch = self.ugv, self.launch
+        rec = self.recovery.plan(task.p_m, task.p_r, task.t_r, task.gamma)
+        track = ugv.track(task.t_lo, rec.t_e, launch.samples)
+        lau = launch.plan(task.p_m, *track, task.t_lo, rec.t_e, task.gamma)
+        t_e_lin = task.t_r - self.law.T_rec
+        if lau.t_b <= t_e_lin:
+            monitoring_linear = t_e_lin - lau.t_b
+        else:  # the linear-law plan leaves earlier: launch for it alone
+            lin = launch.plan(task.p_m, *ugv.track(task.t_lo, t_e_lin, launch.samples), task.t_lo, t_e_lin,
+                              task.gamma)
+            monitoring_linear = t_e_lin - lin.t_b
+        return Sortie(task.uav, task.target, task.cluster, task.gamma, lau, rec, rec.t_e - lau.t_b,
+                      monitoring_linear, time.perf_counter() - t_start)
+
+
+#: The worker process's planner (:func:`_start_worker`).
+_WORKER: SortiePlanner | None = None
+
+
+def _start_worker(scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan) -> None:
+    global _WORKER
+    _WORKER = SortiePlanner(scenario, law, ugv)
+
+
+def _plan_in_worker(task: SortieTask) -> Sortie:
+    assert _WORKER is not None, "the worker was not started"
+    return _WORKER.plan(task)
+
+
+def sortie_workers(requested: int, tasks: int) -> int:
+    """Processes for ``tasks`` sorties: at most ``requested``, one per task,
+    and 1 inside a daemonic process (a Dask worker of a sweep), which may
+    not start processes of its own."""
+    if mp.current_process().daemon:
+        return 1
+    return max(1, min(int(requested), tasks))
+
+
 def plan_sorties(
     scenario: Scenario,
     law: RecoveryLaw,
     ugv: UgvPlan,
     on_sortie: Callable[[Sortie], None] | None = None,
+    workers: int = 1,
 ) -> tuple[Sortie, ...]:
-    """Steps 3-4 of Algorithm 1 for every target: recovery, then launch."""
-    uav = scenario.uav
-    w_tr, w_er = scenario.recovery_weights
-    w_tl, w_el = scenario.launch_weights
-    recovery = RecoveryPlanner(law, w_time=w_tr, w_energy=w_er)
-    launch = LaunchPlanner(uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
-    free_at = np.full(scenario.uav_count, scenario.T0)  # when each UAV is back on the UGV
+    """Steps 3-4 of Algorithm 1 for every target: recovery, then launch.
+
+    The sorties are independent given the UGV plan (:func:`sortie_tasks`):
+    with ``workers > 1`` they are solved on that many processes (each builds
+    its own solvers once), with the same results as one after another.
+    ``on_sortie`` sees them in visiting order either way."""
+    tasks = sortie_tasks(scenario, ugv)
+    workers = sortie_workers(workers, len(tasks))
     sorties = []
-    for cluster, (_, k2) in zip(scenario.clusters, ugv.windows, strict=True):
-        t_r = float(ugv.t[k2])
-        p_r = ugv.X[k2, :2]
-        for i, (j, p_m) in enumerate(zip(cluster.target_ids, cluster.targets, strict=True)):
-            t_start = time.perf_counter()
-            gamma = float(ugv.gamma[j])
-            rec = recovery.plan(p_m, p_r, t_r, gamma)
-            t_lo = float(free_at[i])
-            track = ugv.track(t_lo, rec.t_e, launch.samples)
-            lau = launch.plan(p_m, *track, t_lo, rec.t_e, gamma)
-            t_e_lin = t_r - law.T_rec
-            if lau.t_b <= t_e_lin:
-                monitoring_linear = t_e_lin - lau.t_b
-            else:  # the linear-law plan leaves earlier: launch for it alone
-                lin = launch.plan(p_m, *ugv.track(t_lo, t_e_lin, launch.samples), t_lo, t_e_lin, gamma)
-                monitoring_linear = t_e_lin - lin.t_b
-            free_at[i] = t_r
-            sortie = Sortie(i, j, cluster.index, gamma, lau, rec, rec.t_e - lau.t_b, monitoring_linear,
-                            time.perf_counter() - t_start)
-            sorties.append(sortie)
+    if workers == 1:
+        planner = SortiePlanner(scenario, law, ugv)
+        for task in tasks:
+            sorties.append(planner.plan(task))
             if on_sortie is not None:
-                on_sortie(sortie)
+                on_sortie(sorties[-1])
+        return tuple(sorties)
+    # "spawn": JAX's threads do not survive a fork.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_start_worker,
+                             initargs=(scenario, law, ugv)) as pool:
+        for future in [pool.submit(_plan_in_worker, task) for task in tasks]:
+            sorties.append(future.result())
+            if on_sortie is not None:
+                on_sortie(sorties[-1])
     return tuple(sorties)
 
 
@@ -281,14 +362,16 @@ def plan_mission(
     verbose: bool = False,
     on_sortie: Callable[[Sortie], None] | None = None,
     between_nodes: int | None = None,
+    workers: int = 1,
 ) -> Mission:
-    """Algorithm 1, steps 1-4, for a validated scenario."""
+    """Algorithm 1, steps 1-4, for a validated scenario (``workers``: processes for the sorties,
+    :func:`plan_sorties`)."""
     t0 = time.perf_counter()
     law = recovery_law(scenario.uav)
     t1 = time.perf_counter()
     ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes)
     t2 = time.perf_counter()
-    sorties = plan_sorties(scenario, law, ugv, on_sortie)
+    sorties = plan_sorties(scenario, law, ugv, on_sortie, workers=workers)
     t3 = time.perf_counter()
     timings = {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0}
     return Mission(scenario, law, ugv, sorties, timings)
