@@ -361,13 +361,8 @@ class Solver:
         phi_trial = merit(trial.cost, trial.infeas, mu)
         units = state.cost_scale
         if (state.trusted and not accepted and not trial.problem
-                and _settled(predicted / units, state.w_tr, state.cost, state.cost_scale, settings)
-                and (phi_trial - phi_ref) / units <= _noise(state.cost, state.cost_scale, settings)
-                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual
-                and _excess(trial.infeas, settings) < _excess(state.infeas, settings)):
-            # At the stopping test's own scale the ratio is rounding, not a
-            # verdict: a step that meets its linearization (no virtual control)
-            # and brings the point closer to feasibility is taken.
+                and takes_refused_step(predicted / units, (phi_trial - phi_ref) / units, state, trial.infeas,
+                                       trial.sol.vc_max, trial.sol.vb_max, settings)):
             accepted, w_next = True, state.w_tr
         record = IterationRecord(
             iteration=state.iteration + 1, accepted=accepted, cost=trial.cost,
@@ -523,6 +518,28 @@ def _settled(predicted: float, w_tr: float, cost: float, cost_scale: float, sett
     small step that a stiff trust region forced is not a stationary point),
     is at most :func:`_noise`."""
     return predicted * max(1.0, w_tr / settings.trust_region.w_tr) <= _noise(cost, cost_scale, settings)
+
+
+def takes_refused_step(predicted: float, merit_change: float, state: PTRState, trial: Infeasibility,
+                       vc_max: float, vb_max: float, settings: Settings) -> bool:
+    """Whether a step the ratio test refused is taken all the same: at the
+    stopping test's own scale the ratio is rounding, not a verdict, so a step
+    is taken when
+
+    * its predicted decrease is settled (:func:`_settled`: what the stopping
+      test calls no decrease left) and its merit rises by no more than the
+      stopping test's noise (``predicted``, ``merit_change``: normalized), and
+    * it meets its linearization (virtual control and buffers at most
+      ``tol_virtual``), and
+    * it brings the point closer to the feasibility tolerances than the
+      reference ``state`` (:func:`_excess` of ``trial`` lower).
+
+    Without it PTR stalls a little short of its tolerances on problems whose
+    merit is flat to rounding near the solution (generated UGV scenarios)."""
+    return (_settled(predicted, state.w_tr, state.cost, state.cost_scale, settings)
+            and merit_change <= _noise(state.cost, state.cost_scale, settings)
+            and vc_max <= settings.tol_virtual and vb_max <= settings.tol_virtual
+            and _excess(trial, settings) < _excess(state.infeas, settings))
 
 
 def _excess(infeas: Infeasibility, settings: Settings) -> float:

@@ -154,3 +154,48 @@ def test_a_refused_step_at_the_largest_weight_stops_as_stalled() -> None:
     assert result.status is ptr.Status.STALLED, result.message
     assert result.iterations < ptr.Settings().max_iterations
     assert result.violation > 0.5
+
+
+def _near_solution_state(defect: float):
+    """A PTR state of the min-time double integrator with a normalized cost of
+    1, the starting weight, and a reference whose defect is ``defect``."""
+    from ptr.merit import Infeasibility
+
+    solver = ptr.Solver(min_time_double_integrator.make(1.0, 1.0, N=8), ptr.Settings(verbose=False))
+    settings = solver.settings
+    state = solver.init(solver.problem.constant_values(), None, settings)
+    state = state._replace(cost=1.0, cost_scale=1.0, w_tr=settings.trust_region.w_tr,
+                           infeas=Infeasibility(defect, defect, 0.0, 0.0))
+    return state, settings, Infeasibility
+
+
+@pytest.mark.parametrize(
+    ("predicted", "merit_change", "trial_defect", "vc", "taken", "why"),
+    [
+        (1e-12, 1e-12, 1e-7, 0.0, True, "settled, at noise, meets its rows, closer to feasibility"),
+        (1e-8, 1e-12, 1e-7, 0.0, False, "a real decrease is still predicted: the ratio's verdict stands"),
+        (1e-12, 1e-6, 1e-7, 0.0, False, "the merit rises by more than the stopping test's noise"),
+        (1e-12, 1e-12, 1e-7, 1e-3, False, "it needs virtual control: the linearization cannot reach feasibility"),
+        (1e-12, 1e-12, 1e-5, 0.0, False, "it moves away from feasibility"),
+    ],
+)
+def test_a_refused_step_at_the_stopping_tests_scale(predicted, merit_change, trial_defect, vc, taken, why) -> None:
+    """The near-feasible acceptance (``ptr.solver.takes_refused_step``): at the
+    stopping test's own scale a refused step is taken only when each of its
+    conditions holds (the reference's defect is 2e-6, twice the tolerance tol_defect)."""
+    from ptr.solver import takes_refused_step
+
+    state, settings, Infeasibility = _near_solution_state(2e-6)
+    trial = Infeasibility(trial_defect, trial_defect, 0.0, 0.0)
+    assert takes_refused_step(predicted, merit_change, state, trial, vc, 0.0, settings) is taken, why
+
+
+def test_a_stiffened_trust_region_is_no_stationary_point_for_the_rule() -> None:
+    """A small predicted decrease that a stiff trust region forced does not count as settled."""
+    from ptr.solver import takes_refused_step
+
+    state, settings, Infeasibility = _near_solution_state(2e-6)
+    trial = Infeasibility(1e-7, 1e-7, 0.0, 0.0)
+    assert takes_refused_step(1e-12, 0.0, state, trial, 0.0, 0.0, settings)
+    stiff = state._replace(w_tr=1e4 * settings.trust_region.w_tr)
+    assert not takes_refused_step(1e-12, 0.0, stiff, trial, 0.0, 0.0, settings)
