@@ -96,11 +96,31 @@ def make_lagrangian_hessian(
     substeps: int,
     interval_columns: np.ndarray,
     node_columns: np.ndarray,
+    own_columns: Mapping[str | int, np.ndarray] | None = None,
 ) -> Callable[..., Curvature]:
     """A jitted ``(X, U, s, p, c, y: Multipliers) -> Curvature`` for ``problem``,
     differentiating only ``interval_columns`` of the packed interval
-    variables and ``node_columns`` of the packed node variables."""
+    variables and ``node_columns`` of the packed node variables.
+
+    ``own_columns`` narrows each interval function to the columns it is not
+    affine in itself (``"dynamics"``, and constraint ``i`` by its index;
+    absent: all ``interval_columns``): its Hessian is zero outside them, and
+    a forward-over-reverse Hessian costs one pass per column (the UGV's
+    dynamics vary in 9 of the 27 columns its rendezvous budgets add)."""
     nx, nu, N = problem.nx, problem.nu, problem.N
+    at = {int(col): i for i, col in enumerate(np.asarray(interval_columns))}
+
+    def positions(key: str | int) -> np.ndarray:
+        """Where a function's own columns sit among ``interval_columns``."""
+        cols = interval_columns if own_columns is None or key not in own_columns else own_columns[key]
+        return np.array(sorted(at[int(col)] for col in cols if int(col) in at), int)
+
+    def embed(H_own: jax.Array, pos: np.ndarray) -> jax.Array:
+        """The ``[a, a]`` block with ``H_own`` at rows and columns ``pos``."""
+        a = len(at)
+        if pos.size == a:
+            return H_own
+        return jnp.zeros((a, a), H_own.dtype).at[pos[:, None], pos[None, :]].set(H_own)
     sx = jnp.asarray(scaling.x_scale)
     Dz = jnp.concatenate([sx, jnp.asarray(scaling.u_scale), jnp.asarray(scaling.u_scale),
                           jnp.array([scaling.s_scale]), jnp.asarray(scaling.p_scale)])
@@ -120,15 +140,19 @@ def make_lagrangian_hessian(
         mask[problem.node_indices(cost)] = 1.0
         cost_masks.append(jnp.asarray(mask))
 
+    dyn_pos = positions("dynamics")
+    dyn_cols = ia[jnp.asarray(dyn_pos)] if dyn_pos.size else ia[:0]
+
     def dynamics_lagrangian(za: jax.Array, z0: jax.Array, y_dyn: jax.Array, c: Mapping[str, Any]) -> jax.Array:
-        z = z0.at[ia].set(za)
+        z = z0.at[dyn_cols].set(za)
         x_k, u_k, u_next = z[:nx], z[nx:nx + nu], z[nx + nu:nx + 2 * nu]
         s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1:]
         return jnp.sum(y_dyn * foh_flow(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps) / sx)
 
-    def point_arguments(za: jax.Array, z0: jax.Array, M: int, c: Mapping[str, Any]) -> jax.Array:
-        """``[M, nx + nu]``: the state and the FOH input at the ``M`` points of an interval."""
-        z = z0.at[ia].set(za)
+    def point_arguments(za: jax.Array, z0: jax.Array, cols: jax.Array, M: int, c: Mapping[str, Any]) -> jax.Array:
+        """``[M, nx + nu]``: the state and the FOH input at the ``M`` points of
+        an interval, as functions of its columns ``cols``."""
+        z = z0.at[cols].set(za)
         x_k, u_k, u_next = z[:nx], z[nx:nx + nu], z[nx + nu:nx + 2 * nu]
         s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1:]
         states = foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps, M)
@@ -142,10 +166,14 @@ def make_lagrangian_hessian(
         the sensitivities of the state and input ``w`` at the points (the
         flow's own curvature weighted by the constraints' slopes, and their
         curvature in ``p``, are left out)."""
+        pos = np.array(sorted(set().union(*(positions(i).tolist() for i in members))), int)
+        if not pos.size:
+            return jnp.zeros((len(at), len(at)), z.dtype)
+        cols = ia[jnp.asarray(pos)]
         if M == 0:
 
             def g(za):
-                zz = z.at[ia].set(za)
+                zz = z.at[cols].set(za)
                 total = jnp.zeros(())
                 for i, y in zip(members, ys, strict=True):
                     value = cons[i].fn(zz[:nx], zz[nx:nx + nu], zz[nx + nu:nx + 2 * nu], zz[nx + 2 * nu],
@@ -153,10 +181,10 @@ def make_lagrangian_hessian(
                     total = total + jnp.sum(y * jnp.atleast_1d(value)) / cons[i].scale
                 return total
 
-            return hess(g)(z[ia])
+            return embed(hess(g)(z[cols]), pos)
         p_ = z[nx + 2 * nu + 1:]
-        W = jax.jacfwd(point_arguments)(z[ia], z, M, c)  # [M, nx + nu, a]
-        w = point_arguments(z[ia], z, M, c)
+        W = jax.jacfwd(point_arguments)(z[cols], z, cols, M, c)  # [M, nx + nu, a_own]
+        w = point_arguments(z[cols], z, cols, M, c)
 
         def gw(wp, yps):
             total = jnp.zeros(())
@@ -165,7 +193,7 @@ def make_lagrangian_hessian(
             return total
 
         Hw = jax.vmap(hess(gw))(w, tuple(y.reshape(M, -1) for y in ys))  # [M, nx + nu, nx + nu]
-        return jnp.einsum("pia,pij,pjb->ab", W, Hw, W)
+        return embed(jnp.einsum("pia,pij,pjb->ab", W, Hw, W), pos)
 
     def node_lagrangian(za: jax.Array, z0: jax.Array, y_nodes: tuple, k: jax.Array,
                         c: Mapping[str, Any]) -> jax.Array:
@@ -184,7 +212,9 @@ def make_lagrangian_hessian(
         Zn = jnp.concatenate([X, U, jnp.broadcast_to(p, (N + 1, p.shape[0]))], axis=1)
 
         def h_dynamics(z, y_dyn):
-            return hess(dynamics_lagrangian)(z[ia], z, y_dyn, c)
+            if not dyn_pos.size:
+                return jnp.zeros((len(at), len(at)), z.dtype)
+            return embed(hess(dynamics_lagrangian)(z[dyn_cols], z, y_dyn, c), dyn_pos)
 
         def h_node(zn, y_nodes, k):
             H = hess(node_lagrangian)(zn[na], zn, y_nodes, k, c)

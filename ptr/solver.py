@@ -211,8 +211,11 @@ class Solver:
         if not interval_cols.size and not node_cols.size:
             return None, None
         self._curvature_free = free_curvature_entries(pb, interval_cols, node_cols)
+        own: dict[str | int, np.ndarray] = {"dynamics": varying_columns(interval_blocks[:1], nz)}
+        for i in range(n_con):
+            own[i] = varying_columns(interval_blocks[1 + i:2 + i], nz)
         hessian = make_lagrangian_hessian(pb, self.scaling, curvature_substeps(self.settings.rk4_substeps),
-                                          interval_cols, node_cols)
+                                          interval_cols, node_cols, own)
         compiled = hessian.lower(*self._model_args(guess, constants),
                                  self._random_multipliers(np.random.default_rng(0))).compile()
         return compiled, (interval_cols, node_cols)
