@@ -22,6 +22,7 @@ runtime constants: one compiled solver serves every sortie of a mission.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -69,11 +70,23 @@ class RecoveryPlan:
     iterations: int
 
 
+@functools.lru_cache(maxsize=16)
+def _closed_loop_flow(A_cl: bytes, T_rec: float, n: int) -> np.ndarray:
+    """``expm(A_cl tau)`` ``[n, 4, 4]`` at ``n`` instants of ``[0, T_rec]``
+    (``A_cl`` as the bytes of a 4x4 float array). It depends on the law alone,
+    not on the sortie: computed once per mission (each of the ``n`` matrix
+    exponentials costs milliseconds, and every sortie asked for 201-402 of them)."""
+    A = np.frombuffer(A_cl, dtype=float).reshape(4, 4)
+    flow = np.stack([expm(A * s) for s in np.linspace(0.0, T_rec, n)])
+    flow.flags.writeable = False
+    return flow
+
+
 def linear_recovery(law: RecoveryLaw, p_m: np.ndarray, p_r: np.ndarray, t_r: float, n: int = 201) -> UavTrajectory:
     """The linear-law recovery (27) sampled at ``n`` instants of ``[t_r - T_rec, t_r]``."""
     dx0 = np.concatenate([np.asarray(p_m, float) - np.asarray(p_r, float), np.zeros(2)])
     tau = np.linspace(0.0, law.T_rec, n)
-    Phi = np.stack([expm(law.A_cl * s) for s in tau])  # [n, 4, 4]
+    Phi = _closed_loop_flow(np.ascontiguousarray(law.A_cl, float).tobytes(), float(law.T_rec), n)  # [n, 4, 4]
     dX = Phi @ dx0
     U = dX @ law.K.T
     E = dx0 @ law.P_e @ dx0 - np.einsum("ni,ij,nj->n", dX, law.P_e, dX)
