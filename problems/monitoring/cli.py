@@ -1,6 +1,6 @@
 """The ``ptr-mission`` command.
 
-    ptr-mission plan  [SCENARIO] [--out DIR] [--node-only] [--quiet]
+    ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--node-only] [--quiet]
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
@@ -12,7 +12,13 @@ sortie, then writes DIR/plan.json (format ``ptr-mission-plan/1``), the
 figures, DIR/mission.html (the viewer) and DIR/report.md, all staged in a
 hidden folder and moved into place together once written (a failed or killed
 run leaves the previous outputs untouched). It ends with the independent check
-of the plan it wrote.
+of the plan it wrote. ``--cluster auto`` (the default for a scenario that
+lists ``[[targets]]`` instead of ``[[clusters]]``, format
+``ptr-mission-scenario/2``) lets the planner form the clusters and their
+visiting order (:mod:`problems.monitoring.cluster_plan`); on a scenario with
+clusters it re-clusters their targets (their windows, if fixed, are dropped).
+``--cluster given`` keeps the scenario's clusters (an error for a
+``[[targets]]`` scenario). plan.json records which in its ``clustering`` key.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
@@ -52,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("scenario", nargs="?", default=str(CASE_STUDY),
                       help="scenario TOML (default: the shipped reference scenario)")
     plan.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default: out)")
+    plan.add_argument("--cluster", choices=("given", "auto"), default=None,
+                      help="given: the scenario's clusters; auto: the planner forms them and their order from the "
+                           "targets (default: auto for a [[targets]] scenario, given otherwise)")
     plan.add_argument("--node-only", action="store_true",
                       help="enforce the UGV's obstacles and speed bound at the nodes only (for comparison)")
     plan.add_argument("--quiet", action="store_true", help="do not print the UGV iteration table")
@@ -92,6 +101,18 @@ def _sortie_line(s) -> str:
     )
 
 
+def _print_clusters(scenario, record: dict) -> None:
+    if record.get("source") != "computed":
+        return
+    proved = "the fewest" if record["count_optimal"] else f"lower bound {record['count_lower_bound']}"
+    order = "shortest" if record["order_optimal"] else record["order_method"]
+    print(f"Clusters computed: {record['count']} ({proved}, {record['method']}, {record['feasible_groups']} feasible "
+          f"groups), order {order}: route {record['route_length_m'] / 1000:.2f} km (nearest neighbour "
+          f"{record['nearest_neighbour_length_m'] / 1000:.2f} km), {record['seconds']:.2f} s", flush=True)
+    for c in scenario.clusters:
+        print(f"  cluster {c.index}: targets {', '.join(map(str, c.target_ids))}", flush=True)
+
+
 def _plan(args: argparse.Namespace) -> int:
     from problems.monitoring.scenario import ScenarioError, load_scenario
 
@@ -115,14 +136,27 @@ def _plan(args: argparse.Namespace) -> int:
     from problems.monitoring.report import render_report
     from problems.monitoring.viewer import write_viewer
 
-    print(f"Planning {scenario.name} ({scenario.source}): {len(scenario.clusters)} clusters, "
+    cluster = args.cluster or ("auto" if scenario.clustering == "pending" else "given")
+    if cluster == "given" and scenario.clustering == "pending":
+        print(f"ptr-mission: --cluster given: {scenario.source} lists targets, not clusters (use --cluster auto)",
+              file=sys.stderr)
+        return 2
+    given = f"{len(scenario.clusters)} clusters" if cluster == "given" else "clusters to form"
+    print(f"Planning {scenario.name} ({scenario.source}): {given}, "
           f"{len(scenario.targets)} targets, {len(scenario.obstacles)} obstacles, N = {scenario.N}", flush=True)
-    mission = plan_mission(
-        scenario,
-        verbose=not args.quiet,
-        on_sortie=lambda s: print(_sortie_line(s), flush=True),
-        between_nodes=0 if args.node_only else None,
-    )
+    try:
+        mission = plan_mission(
+            scenario,
+            verbose=not args.quiet,
+            on_sortie=lambda s: print(_sortie_line(s), flush=True),
+            between_nodes=0 if args.node_only else None,
+            cluster=cluster,
+            on_clusters=_print_clusters,
+        )
+    except ScenarioError as err:
+        print(f"ptr-mission: {err}", file=sys.stderr)
+        return 2
+    scenario = mission.scenario
     ugv = mission.ugv.result
     tries = len(mission.ugv.attempts)
     print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {mission.ugv.iterations} iterations"

@@ -351,7 +351,8 @@ def _draw_targets(ax: Axes, scenario: Scenario, scale: float, targets: Sequence[
     first = True
     for j in range(len(P)) if targets is None else targets:
         ax.plot(*(P[j] / scale), "*", ms=11, color=colors[of[j]], mec="k", mew=0.6, zorder=8,
-                label="targets $p_m$ (colour: cluster)" if first else None)
+                label=(f"targets $p_m$ (colour: {'computed ' if scenario.clustering == 'computed' else ''}cluster)"
+                       if first else None))
         ax.annotate(str(j), P[j] / scale, textcoords="offset points", xytext=(5, 4), fontsize=fontsize, zorder=9)
         first = False
 
@@ -605,8 +606,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", type=Path, default=CASE_STUDY, help="scenario TOML (default: case study)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: the plan's folder)")
     args = parser.parse_args(argv)
+    from problems.monitoring.inputs import plan_clusters
+
     plan = json.loads(args.plan.read_text())
-    for p in write_figures(load_scenario(args.scenario), plan, args.out or args.plan.parent):
+    scenario = plan_clusters(load_scenario(args.scenario), plan, str(args.plan))  # computed clusters: the plan's
+    for p in write_figures(scenario, plan, args.out or args.plan.parent):
         print(p)
     return 0
 

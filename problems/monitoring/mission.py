@@ -217,6 +217,10 @@ class Mission:
     ugv: UgvPlan
     sorties: tuple[Sortie, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    #: How the clusters were chosen (the plan file's extra key ``clustering``):
+    #: ``{"source": "given", ...}`` or the computed record of
+    #: :meth:`problems.monitoring.cluster_plan.ClusterChoice.record`.
+    clustering: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -273,20 +277,52 @@ def plan_sorties(
     return tuple(sorties)
 
 
+def given_clustering(scenario: Scenario) -> dict:
+    """The plan file's ``clustering`` record for clusters the scenario gives."""
+    return {"source": "given", "clusters": [list(c.target_ids) for c in scenario.clusters],
+            "order": list(range(len(scenario.clusters)))}
+
+
 def plan_mission(
     scenario: Scenario,
     *,
     verbose: bool = False,
     on_sortie: Callable[[Sortie], None] | None = None,
     between_nodes: int | None = None,
+    cluster: str | None = None,
+    on_clusters: Callable[[Scenario, dict], None] | None = None,
 ) -> Mission:
-    """Algorithm 1, steps 1-4, for a validated scenario."""
+    """Algorithm 1, steps 1-4, for a validated scenario.
+
+    ``cluster``: ``"given"`` (the scenario's clusters, in its order) or
+    ``"auto"`` (the planner forms them and their order from the targets,
+    :func:`problems.monitoring.cluster_plan.choose_clusters`; raises
+    ``ScenarioError`` when ``planner.intervals`` cannot hold them). Default:
+    ``"auto"`` for a ``[[targets]]`` scenario, else ``"given"``.
+    ``on_clusters(scenario, record)`` is called once they are known."""
+    cluster = cluster or ("auto" if scenario.clustering == "pending" else "given")
+    if cluster not in ("given", "auto"):
+        raise ValueError(f"plan_mission: cluster must be 'given' or 'auto', not {cluster!r}")
+    if cluster == "given" and scenario.clustering == "pending":
+        raise ValueError("plan_mission: the scenario gives targets, not clusters: use cluster='auto'")
     t0 = time.perf_counter()
     law = recovery_law(scenario.uav)
     t1 = time.perf_counter()
-    ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes)
+    layout = None
+    if cluster == "auto":
+        from problems.monitoring.cluster_plan import choose_clusters
+
+        choice = choose_clusters(scenario, law)
+        scenario, layout, record = choice.scenario, choice.layout, choice.record()
+    else:
+        record = given_clustering(scenario)
+    if on_clusters is not None:
+        on_clusters(scenario, record)
+    t_c = time.perf_counter()
+    ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
     t2 = time.perf_counter()
     sorties = plan_sorties(scenario, law, ugv, on_sortie)
     t3 = time.perf_counter()
-    timings = {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0}
-    return Mission(scenario, law, ugv, sorties, timings)
+    timings = {"reachable_set_s": t1 - t0, "clustering_s": t_c - t1, "ugv_s": t2 - t_c, "sorties_s": t3 - t2,
+               "total_s": t3 - t0}
+    return Mission(scenario, law, ugv, sorties, timings, record)

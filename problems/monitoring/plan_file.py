@@ -4,7 +4,9 @@
 format's dictionary (required keys exactly as specified, plus a few extra
 keys the format allows: ``status_detail``, the UGV problem's PTR outcome
 where ``status`` can only say ``failed``; per-sortie monitoring times and
-messages; the timings). It is written with :func:`~problems.monitoring.outputs.write_atomically`,
+messages; the timings; ``clustering``, whether the clusters in
+``windows[].targets`` were given by the scenario or computed by the planner,
+with the order chosen). It is written with :func:`~problems.monitoring.outputs.write_atomically`,
 so an interrupted run never leaves a truncated file.
 """
 
@@ -115,6 +117,8 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
             "total_linear_s": float(sum(s.monitoring_linear for s in mission.sorties)),
         },
         "timings": {k: float(v) for k, v in mission.timings.items()},
+        # Extra key: whether the clusters (windows[].targets) were given or computed, and their order.
+        "clustering": mission.clustering or {"source": "given"},
     }
 
 

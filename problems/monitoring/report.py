@@ -22,6 +22,23 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(lines)
 
 
+def _clustering(plan: dict[str, Any]) -> list[str]:
+    """The lines that say whether the clusters were given or computed, and how."""
+    rec = plan.get("clustering") or {"source": "given"}
+    if rec.get("source") != "computed":
+        return ["- **Clusters:** given by the scenario, in its visiting order"]
+    proved = ("the fewest possible (proved by CP-SAT)" if rec.get("count_optimal")
+              else f"not proved the fewest (lower bound {rec.get('count_lower_bound')}, {rec.get('method')})")
+    order = ("the shortest route around the obstacles (Held-Karp)" if rec.get("order_optimal")
+             else f"by {rec.get('order_method')}, not proved shortest")
+    return [
+        f"- **Clusters:** computed by the planner from the targets: {rec.get('count')} clusters, {proved}",
+        f"- **Visiting order:** computed, {order}: {rec.get('route_length_m', float('nan')) / 1000:.2f} km "
+        f"(nearest-neighbour order {rec.get('nearest_neighbour_length_m', float('nan')) / 1000:.2f} km); "
+        f"clustering and ordering took {rec.get('seconds', float('nan')):.2f} s",
+    ]
+
+
 def render_report(
     scenario: Scenario,
     plan: dict[str, Any],
@@ -54,6 +71,7 @@ def render_report(
     timings = plan.get("timings", {})
     if timings:
         out += ["- **Wall time:** " + ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in timings.items())]
+    out += _clustering(plan)
     out += ["", "## Rendezvous windows", ""]
     rows = []
     for w in plan["windows"]:

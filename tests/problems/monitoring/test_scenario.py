@@ -61,7 +61,7 @@ OBSTACLE_0 = REFERENCE["obstacles"][0]["center"]
     [
         (edit("uav.alpha", ...), r"^uav\.alpha: required key is missing$"),
         (edit("ugv.vmax", 3.0), r"^ugv\.vmax: unknown key"),
-        (edit("format", "ptr-mission-scenario/2"), r"^format = 'ptr-mission-scenario/2': must be"),
+        (edit("format", "ptr-mission-scenario/3"), r"^format = .ptr-mission-scenario/3.: must be"),
         (edit("planner.intervals", 3.5), r"^planner\.intervals = 3\.5: "),
         (edit("T0", float("nan")), r"^T0 = nan: "),
         (edit("uav.epsilon", 1.5), r"^uav\.epsilon = 1\.5: "),
