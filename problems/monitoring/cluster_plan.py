@@ -17,6 +17,7 @@ every leg: else ``ScenarioError`` (exit 2, nothing planned).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,10 +61,20 @@ class ClusterChoice:
         }
 
 
-def choose_clusters(scenario: Scenario, law: RecoveryLaw) -> ClusterChoice:
-    """Cluster, order and lay out the windows of ``scenario``'s targets (module docstring)."""
-    clustering = cluster_targets(scenario, law)
+def choose_clusters(
+    scenario: Scenario, law: RecoveryLaw, *, clustering: Clustering | None = None, order: str = "best"
+) -> ClusterChoice:
+    """Cluster, order and lay out the windows of ``scenario``'s targets (module docstring).
+
+    ``clustering``: reuse one already computed; ``order``: ``"best"`` (the
+    shortest order found) or ``"nearest-neighbour"`` (its order, for comparison)."""
+    clustering = clustering or cluster_targets(scenario, law)
     ordering = order_clusters(scenario, clustering.rendezvous)
+    if order == "nearest-neighbour":
+        ordering = dataclasses.replace(ordering, order=ordering.nn_order, length=ordering.nn_length,
+                                       optimal=False, method="nearest-neighbour")
+    elif order != "best":
+        raise ValueError(f"choose_clusters: order must be 'best' or 'nearest-neighbour', not {order!r}")
     groups = [clustering.groups[k] for k in ordering.order]
     clustered = with_clusters(scenario, groups, "computed")
     K, W = len(groups), scenario.window_nodes

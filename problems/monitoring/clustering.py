@@ -24,12 +24,24 @@ group's share), which the enumeration uses to prune:
   pair of it.
 
 The partition into the fewest feasible groups is a set-partitioning problem
-over the feasible groups, solved exactly with OR-Tools CP-SAT: first the
-number of groups, then, with that number fixed, the most compact groups
-(the sum of each group's largest pair or triple level). When CP-SAT stops at
-its time limit without a solution, the greedy set cover (largest feasible
-group of the uncovered targets first) is the fallback, and
-``Clustering.optimal`` says so.
+over the feasible groups, solved with OR-Tools CP-SAT: first the number of
+groups, then, with that number fixed, the most compact groups (the sum of
+each group's largest pair or triple level).
+
+CP-SAT alone (one worker) needs seconds to close dense instances (25
+targets in a 3 km square: 8000 feasible groups, and it stops at 5 s with 7
+groups where 5 exist), so it is warm-started by an exact depth-first search
+for a partition into K groups, for K = ceil(N_m / uav.count), K + 1, ...
+(the lowest uncovered target is put in each group of still uncovered
+targets that contains it, largest first; a branch ends when the targets left
+need more than the groups left): a search that ends without a partition
+proves K too few, one that finds one at the proven bound proves it optimal.
+The search has a time budget (part of :data:`SOLVE_BUDGET`); CP-SAT is given
+its partition as a hint and its proven bound as a constraint, so a proved
+warm start costs CP-SAT only its check. When neither closes the gap in time,
+``Clustering.optimal`` is false and ``lower_bound`` states the gap; when
+neither finds a partition, the greedy set cover (largest feasible group of
+the uncovered targets first) is the fallback.
 """
 
 from __future__ import annotations
@@ -56,9 +68,12 @@ OBSTACLE_CLEARANCE = 50.0
 #: Lattice spacing, as a fraction of the radius of the rendezvous disk ``law.disk_radius``.
 LATTICE_FRACTION = 1.0 / 40.0
 
-#: CP-SAT's time limits [s]: the count, then the compactness with the count fixed.
-COUNT_TIME_LIMIT = 1.0
-COMPACT_TIME_LIMIT = 0.5
+#: Time budget [s] of the solve after the enumeration: the search that
+#: warm-starts CP-SAT gets up to :data:`SEARCH_SHARE` of it, CP-SAT's count
+#: stage what is left but :data:`COMPACT_TIME`, its compactness stage the rest.
+SOLVE_BUDGET = 1.4
+SEARCH_SHARE = 0.6
+COMPACT_TIME = 0.3
 
 
 @dataclass(frozen=True)
@@ -266,11 +281,63 @@ def _greedy(n: int, groups: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
     return chosen
 
 
+def exact_cover_search(
+    n: int, groups: list[tuple[int, ...]], cap: int, lower: int, deadline: float
+) -> tuple[list[tuple[int, ...]] | None, int]:
+    """The fewest groups by depth-first search for K = lower, lower + 1, ...
+    (module docstring): ``(partition or None, proven lower bound)``. The
+    partition is optimal when its length equals the bound; a search cut by
+    ``deadline`` proves nothing for its K."""
+    by_first: dict[int, list[tuple[int, tuple[int, ...]]]] = {}
+    for g in groups:
+        by_first.setdefault(min(g), []).append((sum(1 << j for j in g), g))
+    for options in by_first.values():
+        options.sort(key=lambda t: -len(t[1]))
+    full = (1 << n) - 1
+    chosen: list[tuple[int, ...]] = []
+    timed_out = False
+
+    def search(covered: int, left_groups: int) -> bool:
+        nonlocal timed_out
+        if covered == full:
+            return True
+        if time.perf_counter() > deadline:
+            timed_out = True
+            return False
+        left = n - covered.bit_count()
+        if -(-left // cap) > left_groups:
+            return False
+        j = (~covered & (covered + 1)).bit_length() - 1  # the lowest uncovered target
+        for mask, g in by_first.get(j, ()):
+            if mask & covered == 0:
+                chosen.append(g)
+                if search(covered | mask, left_groups - 1):
+                    return True
+                chosen.pop()
+        return False
+
+    bound = lower
+    for K in range(lower, n + 1):
+        chosen.clear()
+        timed_out = False
+        if search(0, K):
+            return list(chosen), bound
+        if timed_out:
+            return None, bound
+        bound = K + 1  # the search ended: no partition into K groups
+    return None, bound
+
+
 def _cp_sat(
     n: int, groups: list[tuple[int, ...]], cost: dict[tuple[int, ...], float], hint: list[tuple[int, ...]],
-    lower: int,
+    lower: int, count_proved: bool, deadline: float,
 ) -> tuple[list[tuple[int, ...]] | None, bool, int]:
-    """Set partitioning with CP-SAT: (chosen groups or None, count proven optimal, lower bound)."""
+    """Set partitioning with CP-SAT: ``(chosen groups or None, count proven optimal, lower bound)``.
+
+    Stage 1 minimizes the count (skipped when the hint is ``count_proved``),
+    stage 2 the compactness with the count fixed. Both start from the hint;
+    stage 2 runs without presolve, which on 8000 groups takes CP-SAT past
+    its time limit before it looks at the hint."""
     from ortools.sat.python import cp_model
 
     model = cp_model.CpModel()
@@ -282,34 +349,39 @@ def _cp_sat(
     for j in range(n):
         model.AddExactlyOne([x[i] for i in covering[j]])
     count = sum(x)
-    model.Add(count >= lower)
     hinted = set(hint)
     for i, g in enumerate(groups):
         model.AddHint(x[i], g in hinted)
-    model.Minimize(count)
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = COUNT_TIME_LIMIT
-    solver.parameters.num_workers = 1
-    status = solver.Solve(model)
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return None, False, lower
-    optimal = status == cp_model.OPTIMAL
-    best = round(solver.ObjectiveValue())
-    bound = max(lower, math.ceil(solver.BestObjectiveBound() - 1e-9))
-    first = [groups[i] for i in range(len(groups)) if solver.Value(x[i])]
-    # Second stage: the fewest groups fixed, the most compact ones.
+    best_groups: list[tuple[int, ...]] | None = list(hint) if count_proved else None
+    best, bound, optimal = len(hint), lower, count_proved
+    if not count_proved:
+        model.Add(count >= lower)
+        model.Minimize(count)
+        solver = cp_model.CpSolver()
+        solver.parameters.max_time_in_seconds = max(0.1, deadline - time.perf_counter() - COMPACT_TIME)
+        solver.parameters.num_workers = 1
+        status = solver.Solve(model)
+        if status in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            optimal = status == cp_model.OPTIMAL
+            bound = max(lower, math.ceil(solver.BestObjectiveBound() - 1e-9))
+            if round(solver.ObjectiveValue()) <= len(hint):
+                best = round(solver.ObjectiveValue())
+                best_groups = [groups[i] for i in range(len(groups)) if solver.Value(x[i])]
+                model.ClearHints()
+                for i in range(len(groups)):
+                    model.AddHint(x[i], bool(solver.Value(x[i])))
+        if best_groups is None:
+            return None, False, bound
+    # Stage 2: the fewest groups fixed, the most compact ones.
     model.Add(count == best)
-    model.ClearHints()
-    for i in range(len(groups)):
-        model.AddHint(x[i], bool(solver.Value(x[i])))
     model.Minimize(sum(round(1000 * cost[g]) * x[i] for i, g in enumerate(groups)))
     second = cp_model.CpSolver()
-    second.parameters.max_time_in_seconds = COMPACT_TIME_LIMIT
+    second.parameters.max_time_in_seconds = max(0.05, deadline - time.perf_counter())
     second.parameters.num_workers = 1
-    status2 = second.Solve(model)
-    if status2 in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        first = [groups[i] for i in range(len(groups)) if second.Value(x[i])]
-    return first, optimal, bound if not optimal else best
+    second.parameters.cp_model_presolve = False
+    if second.Solve(model) in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        best_groups = [groups[i] for i in range(len(groups)) if second.Value(x[i])]
+    return best_groups, optimal or best == bound, best if (optimal or best == bound) else bound
 
 
 def cluster_targets(scenario: Scenario, law: RecoveryLaw, level: float = CLUSTER_LEVEL) -> Clustering:
@@ -318,11 +390,16 @@ def cluster_targets(scenario: Scenario, law: RecoveryLaw, level: float = CLUSTER
     n = len(scenario.targets)
     groups, cost, lattice = feasible_groups(scenario, law, level)
     lower = -(-n // scenario.uav_count)
-    hint = _greedy(n, groups)
-    chosen, optimal, bound = _cp_sat(n, groups, cost, hint, lower)
+    start = time.perf_counter()
+    deadline = start + SOLVE_BUDGET
+    found, lower = exact_cover_search(n, groups, scenario.uav_count, lower, start + SEARCH_SHARE * SOLVE_BUDGET)
+    greedy = _greedy(n, groups)
+    hint = found if found is not None and len(found) <= len(greedy) else greedy
+    proved = len(hint) == lower
+    chosen, optimal, bound = _cp_sat(n, groups, cost, hint, lower, proved, deadline)
     method = "cp-sat"
-    if chosen is None:
-        chosen, optimal, bound, method = hint, len(hint) == lower, lower, "greedy"
+    if chosen is None:  # CP-SAT found nothing in time: the warm start, else the greedy cover
+        chosen, optimal, bound, method = hint, proved, lower, "search" if hint is found else "greedy"
     chosen = sorted((tuple(sorted(g)) for g in chosen), key=lambda g: g[0])
     rendezvous, levels = rendezvous_points(scenario, law, chosen, lattice)
     return Clustering(tuple(chosen), rendezvous, levels, optimal, bound, method, len(groups),
@@ -339,15 +416,18 @@ def rendezvous_points(
     lattice = lattice or _Lattice(scenario, law, CLUSTER_LEVEL)
     out, lv = np.zeros((len(groups), 2)), np.zeros(len(groups))
     grown = [_grown(ob, OBSTACLE_CLEARANCE) for ob in scenario.obstacles]
+    for size in sorted({len(g) for g in groups}):  # the deepest points, one batched solve per size
+        idx = [i for i, g in enumerate(groups) if len(g) == size]
+        if size == 1:
+            out[idx], lv[idx] = P[[groups[i][0] for i in idx]], 0.0
+            continue
+        try:
+            out[idx], lv[idx] = common_levels(law, gamma, P[np.array([groups[i] for i in idx])])
+        except ReachableSetError as err:
+            raise ScenarioError(f"clusters of {size} targets: could not find their common rendezvous points "
+                                f"({err})") from None
     for i, g in enumerate(groups):
-        if len(g) == 1:
-            z, v = P[g[0]].copy(), 0.0
-        else:
-            try:
-                z, v = law.common_rendezvous_point(P[list(g)], gamma)
-            except ReachableSetError as err:
-                raise ScenarioError(f"targets {', '.join(map(str, g))}: could not find a common rendezvous point "
-                                    f"({err})") from None
+        z, v = out[i], float(lv[i])
         if any(ob.level(z) <= 1.0 for ob in grown):
             common = lattice.common(g)
             if common:

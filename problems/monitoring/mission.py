@@ -20,6 +20,7 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -30,6 +31,9 @@ from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv import UGV_SETTINGS, WindowLayout, ugv_problem, window_layout
+
+if TYPE_CHECKING:
+    from problems.monitoring.cluster_plan import ClusterChoice
 
 
 @dataclass(frozen=True)
@@ -291,6 +295,7 @@ def plan_mission(
     between_nodes: int | None = None,
     cluster: str | None = None,
     on_clusters: Callable[[Scenario, dict], None] | None = None,
+    choice: ClusterChoice | None = None,
 ) -> Mission:
     """Algorithm 1, steps 1-4, for a validated scenario.
 
@@ -299,8 +304,9 @@ def plan_mission(
     :func:`problems.monitoring.cluster_plan.choose_clusters`; raises
     ``ScenarioError`` when ``planner.intervals`` cannot hold them). Default:
     ``"auto"`` for a ``[[targets]]`` scenario, else ``"given"``.
-    ``on_clusters(scenario, record)`` is called once they are known."""
-    cluster = cluster or ("auto" if scenario.clustering == "pending" else "given")
+    ``on_clusters(scenario, record)`` is called once they are known.
+    ``choice``: clusters, order and windows already chosen (``cluster`` is then ``"auto"``)."""
+    cluster = "auto" if choice is not None else cluster or ("auto" if scenario.clustering == "pending" else "given")
     if cluster not in ("given", "auto"):
         raise ValueError(f"plan_mission: cluster must be 'given' or 'auto', not {cluster!r}")
     if cluster == "given" and scenario.clustering == "pending":
@@ -312,7 +318,7 @@ def plan_mission(
     if cluster == "auto":
         from problems.monitoring.cluster_plan import choose_clusters
 
-        choice = choose_clusters(scenario, law)
+        choice = choice or choose_clusters(scenario, law)
         scenario, layout, record = choice.scenario, choice.layout, choice.record()
     else:
         record = given_clustering(scenario)

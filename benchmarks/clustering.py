@@ -1,0 +1,221 @@
+"""Targets in, mission out: clustering and ordering time, and whole plans from flat target lists.
+
+    python -m benchmarks.clustering timing [--reps 3] [--out benchmarks/results/clustering_timing.json]
+    python -m benchmarks.clustering plan --reference [--seeds 1000:1020] [--nn] [--out DIR]
+
+``timing``: :func:`problems.monitoring.clustering.cluster_targets` plus
+:func:`problems.monitoring.ordering.order_clusters` on 1 to 25 targets, two
+layouts per count, the median of ``--reps`` runs after one warm-up call (the
+imports and the first Clarabel/CP-SAT calls are the warm-up's):
+
+* ``spread``: the targets of ``generate.broad_scenario_data`` draws (clusters
+  of up to 5 targets in disks of 500 m, hops of 2.5-9 km, their obstacles),
+  pooled over seeds 1000, 1001, ... until there are enough, the first n kept;
+* ``dense``: n targets uniform in a 3 km square (many feasible groups: the
+  enumeration's hard case), no obstacles.
+
+``plan``: each scenario as a flat version-2 ``[[targets]]`` list, planned by
+``plan_mission`` (``--cluster auto``) and checked (``check.check_plan``):
+
+* ``--reference``: the reference scenario's 18 targets (clusters removed);
+* ``--seeds A:B``: ``generate.broad_scenario_data(seed)`` (the broad
+  generator, benchmark seeds), its clusters flattened into targets and its
+  windows dropped, kept when it has 1 to 25 targets;
+* ``--nn``: where the chosen order differs from the nearest-neighbour one,
+  also plan that order, to compare T_f.
+
+Writes DIR/results.json, and per scenario DIR/NAME/scenario.toml and
+plan.json (so that ``ptr-mission check DIR/NAME/scenario.toml
+DIR/NAME/plan.json`` re-checks it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import statistics
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks._results import write_results
+from benchmarks._seeds import parse_seeds
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def flatten(data: dict[str, Any], name: str | None = None) -> dict[str, Any]:
+    """A version-1 scenario dict as a version-2 ``[[targets]]`` one (windows dropped)."""
+    out = copy.deepcopy(data)
+    out["format"] = "ptr-mission-scenario/2"
+    out["targets"] = [{"position": list(p)} for c in out.pop("clusters") for p in c["targets"]]
+    if name:
+        out["name"] = name
+    return out
+
+
+def spread_targets(n: int) -> tuple[dict[str, Any], np.ndarray]:
+    """``n`` targets pooled from broad draws (seeds 1000, 1001, ...) and the first draw's scenario around them."""
+    from problems.monitoring.generate import broad_scenario_data
+
+    first = broad_scenario_data(1000)
+    pts: list[list[float]] = []
+    seed = 1000
+    while len(pts) < n:
+        d = broad_scenario_data(seed)
+        offset = np.array([40000.0 * (seed - 1000), 0.0])  # side by side, never overlapping
+        pts += [list(np.asarray(p) + offset) for c in d["clusters"] for p in c["targets"]]
+        if seed > 1000:
+            first["obstacles"] += [{**o, "center": list(np.asarray(o["center"]) + offset)} for o in d["obstacles"]]
+        seed += 1
+    return first, np.array(pts[:n])
+
+
+def _scenario_with(base: dict[str, Any], pts: np.ndarray, count: int = 5):
+    from problems.monitoring.scenario import parse_scenario
+
+    data = flatten(base)
+    data["targets"] = [{"position": [float(x), float(y)]} for x, y in pts]
+    data["uav"] = {**data["uav"], "count": count}
+    data["planner"] = {**data["planner"], "intervals": max(int(data["planner"]["intervals"]), 4 * len(pts) + 2)}
+    # Keep only the obstacles clear of every target (the pooled draws' own obstacles are).
+    return parse_scenario(data)
+
+
+def timing(reps: int) -> list[dict[str, Any]]:
+    from problems.monitoring.clustering import cluster_targets
+    from problems.monitoring.ordering import order_clusters
+    from problems.monitoring.reachable import recovery_law
+
+    rows = []
+    ref = tomllib.loads((ROOT / "problems/monitoring/scenarios/paper_case_study.toml").read_text())
+    law = None
+    rng = np.random.default_rng(0)
+    for n in range(1, 26):
+        base, spread = spread_targets(n)
+        dense = rng.uniform(0.0, 3000.0, (n, 2)) + np.array([3000.0, -1500.0])
+        for layout, b, pts in (("spread", base, spread), ("dense", {**ref, "obstacles": []}, dense)):
+            s = _scenario_with(b, pts)
+            law = law or recovery_law(s.uav)
+            if law.uav != s.uav:
+                law = recovery_law(s.uav)
+            t_warm = time.perf_counter()
+            c = cluster_targets(s, law)
+            o = order_clusters(s, c.rendezvous)
+            warm = time.perf_counter() - t_warm
+            cl, od = [], []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                c = cluster_targets(s, law)
+                t1 = time.perf_counter()
+                o = order_clusters(s, c.rendezvous)
+                t2 = time.perf_counter()
+                cl.append(t1 - t0)
+                od.append(t2 - t1)
+            rows.append({
+                "n": n, "layout": layout, "obstacles": len(s.obstacles), "clusters": len(c.groups),
+                "lower_bound": c.lower_bound, "optimal": c.optimal, "feasible_groups": c.feasible_groups,
+                "order_method": o.method, "cluster_s": statistics.median(cl), "order_s": statistics.median(od),
+                "total_s": statistics.median(a + b for a, b in zip(cl, od, strict=True)), "first_call_s": warm,
+            })
+            r = rows[-1]
+            print(f"n {n:2d} {layout:6s} obstacles {r['obstacles']} clusters {r['clusters']:2d} "
+                  f"(bound {r['lower_bound']}, optimal {r['optimal']}) groups {r['feasible_groups']:5d} "
+                  f"cluster {r['cluster_s']:.3f} s order {r['order_s']:.3f} s ({r['order_method']}) "
+                  f"total {r['total_s']:.3f} s", flush=True)
+    return rows
+
+
+def plan_one(name: str, data: dict[str, Any], out: Path, nn: bool) -> dict[str, Any]:
+    from problems.monitoring.check import check_plan
+    from problems.monitoring.cluster_plan import choose_clusters
+    from problems.monitoring.generate import to_toml
+    from problems.monitoring.inputs import plan_clusters
+    from problems.monitoring.mission import plan_mission
+    from problems.monitoring.plan_file import write_plan
+    from problems.monitoring.reachable import recovery_law
+    from problems.monitoring.scenario import ScenarioError, load_scenario
+
+    folder = out / name
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scenario.toml").write_text(to_toml(data))
+    row: dict[str, Any] = {"name": name, "targets": len(data["targets"])}
+    try:
+        scenario = load_scenario(folder / "scenario.toml")
+        law = recovery_law(scenario.uav)
+        choice = choose_clusters(scenario, law)
+    except ScenarioError as err:
+        row.update(ok=False, error=str(err))
+        print(f"{name}: rejected: {err}", flush=True)
+        return row
+    rec = choice.record()
+    row.update(clusters=rec["count"], lower_bound=rec["count_lower_bound"], count_optimal=rec["count_optimal"],
+               order=rec["order"], order_method=rec["order_method"], route_m=rec["route_length_m"],
+               nn_route_m=rec["nearest_neighbour_length_m"], choose_s=rec["seconds"])
+    t0 = time.perf_counter()
+    mission = plan_mission(scenario, choice=choice)
+    plan = write_plan(folder / "plan.json", mission)
+    report = check_plan(plan_clusters(scenario, plan), plan)
+    row.update(status=plan["status"], T_f=plan["T_f"], T_f_minus_T0=plan["T_f"] - scenario.T0,
+               check_ok=report.ok, violations=len(report.violations), ok=plan["status"] == "converged" and report.ok,
+               plan_s=time.perf_counter() - t0)
+    nn_order = choice.ordering.nn_order
+    if nn and tuple(nn_order) != tuple(choice.ordering.order):
+        alt = choose_clusters(scenario, law, clustering=choice.clustering, order="nearest-neighbour")
+        m2 = plan_mission(scenario, choice=alt)
+        p2 = write_plan(folder / "plan_nn.json", m2)
+        r2 = check_plan(plan_clusters(scenario, p2), p2)
+        row.update(nn_status=p2["status"], nn_T_f=p2["T_f"], nn_check_ok=r2.ok)
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def generated(seeds: list[int]) -> list[tuple[str, dict[str, Any]]]:
+    from problems.monitoring.generate import broad_scenario_data
+
+    out = []
+    for seed in seeds:
+        data = flatten(broad_scenario_data(seed), f"targets-{seed}")
+        if 1 <= len(data["targets"]) <= 25:
+            out.append((f"targets-{seed}", data))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("timing")
+    t.add_argument("--reps", type=int, default=3)
+    t.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/clustering_timing.json")
+    p = sub.add_parser("plan")
+    p.add_argument("--reference", action="store_true")
+    p.add_argument("--seeds", default=None, help="A:B, broad generator seeds (targets flattened)")
+    p.add_argument("--nn", action="store_true", help="also plan the nearest-neighbour order where it differs")
+    p.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/clustering_plans")
+    args = parser.parse_args(argv)
+    if args.command == "timing":
+        rows = timing(args.reps)
+        write_results(args.out, json.dumps(rows, indent=1))
+        return 0
+    cases = []
+    if args.reference:
+        ref = tomllib.loads((ROOT / "problems/monitoring/scenarios/paper_case_study.toml").read_text())
+        cases.append(("reference-targets", flatten(ref, "paper-case-study-targets")))
+    if args.seeds:
+        cases += generated(list(parse_seeds(args.seeds)))
+    rows = []
+    results = args.out / "results.json"
+    for name, data in cases:
+        rows.append(plan_one(name, data, args.out, args.nn))
+        write_results(results, json.dumps(rows, indent=1))
+    ok = sum(bool(r.get("ok")) for r in rows)
+    print(f"{ok} of {len(rows)} planned, converged and passing the check")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
