@@ -1,6 +1,6 @@
 """The ``ptr-mission`` command.
 
-    ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--node-only] [--quiet]
+    ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--orders K] [--node-only] [--quiet]
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
@@ -18,7 +18,8 @@ lists ``[[targets]]`` instead of ``[[clusters]]``, format
 visiting order (:mod:`problems.monitoring.cluster_plan`); on a scenario with
 clusters it re-clusters their targets (their windows, if fixed, are dropped).
 ``--cluster given`` keeps the scenario's clusters (an error for a
-``[[targets]]`` scenario). plan.json records which in its ``clustering`` key.
+``[[targets]]`` scenario). ``--orders K`` (computed clusters only) solves
+the UGV problem for K candidate orders and keeps the lowest T_f. plan.json records which in its ``clustering`` key.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
@@ -61,6 +62,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--cluster", choices=("given", "auto"), default=None,
                       help="given: the scenario's clusters; auto: the planner forms them and their order from the "
                            "targets (default: auto for a [[targets]] scenario, given otherwise)")
+    plan.add_argument("--orders", type=int, default=1,
+                      help="with computed clusters: solve the UGV problem for this many candidate orders (the "
+                           "shortest routes and the nearest-neighbour one) and keep the lowest T_f (default 1: "
+                           "the shortest route only; each more costs one UGV solve)")
     plan.add_argument("--node-only", action="store_true",
                       help="enforce the UGV's obstacles and speed bound at the nodes only (for comparison)")
     plan.add_argument("--quiet", action="store_true", help="do not print the UGV iteration table")
@@ -136,6 +141,9 @@ def _plan(args: argparse.Namespace) -> int:
     from problems.monitoring.report import render_report
     from problems.monitoring.viewer import write_viewer
 
+    if args.orders < 1:
+        print(f"ptr-mission: --orders {args.orders}: must be >= 1", file=sys.stderr)
+        return 2
     cluster = args.cluster or ("auto" if scenario.clustering == "pending" else "given")
     if cluster == "given" and scenario.clustering == "pending":
         print(f"ptr-mission: --cluster given: {scenario.source} lists targets, not clusters (use --cluster auto)",
@@ -152,11 +160,15 @@ def _plan(args: argparse.Namespace) -> int:
             between_nodes=0 if args.node_only else None,
             cluster=cluster,
             on_clusters=_print_clusters,
+            orders=args.orders,
         )
     except ScenarioError as err:
         print(f"ptr-mission: {err}", file=sys.stderr)
         return 2
     scenario = mission.scenario
+    for tried in mission.clustering.get("orders_tried", []):
+        print(f"  order {tried['order']}: route {tried['route_length_m'] / 1000:.2f} km, UGV {tried['status']}, "
+              f"T_f = {tried['T_f']:.1f} s", flush=True)
     ugv = mission.ugv.result
     tries = len(mission.ugv.attempts)
     print(f"UGV: {ugv.status.label}, T_f = {mission.ugv.t[-1]:.1f} s, {mission.ugv.iterations} iterations"

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from problems.monitoring.clustering import Clustering, cluster_targets
-from problems.monitoring.ordering import Ordering, order_clusters
+from problems.monitoring.ordering import Ordering, distance_matrix, order_clusters, path_length
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.scenario import Scenario, ScenarioError, min_window_intervals, with_clusters
 from problems.monitoring.ugv import WindowLayout
@@ -58,23 +58,37 @@ class ClusterChoice:
             "nearest_neighbour_length_m": float(o.nn_length),
             "rendezvous": np.asarray(self.layout.rendezvous, float).tolist(),
             "seconds": float(c.seconds + o.seconds),
+            **({"target_names": list(self.scenario.target_names)} if any(self.scenario.target_names) else {}),
         }
 
 
 def choose_clusters(
-    scenario: Scenario, law: RecoveryLaw, *, clustering: Clustering | None = None, order: str = "best"
+    scenario: Scenario,
+    law: RecoveryLaw,
+    *,
+    clustering: Clustering | None = None,
+    order: str | tuple[int, ...] = "best",
 ) -> ClusterChoice:
     """Cluster, order and lay out the windows of ``scenario``'s targets (module docstring).
 
     ``clustering``: reuse one already computed; ``order``: ``"best"`` (the
-    shortest order found) or ``"nearest-neighbour"`` (its order, for comparison)."""
+    shortest order found), ``"nearest-neighbour"`` (its order, for
+    comparison) or an explicit order (indices into ``clustering.groups``)."""
     clustering = clustering or cluster_targets(scenario, law)
     ordering = order_clusters(scenario, clustering.rendezvous)
     if order == "nearest-neighbour":
         ordering = dataclasses.replace(ordering, order=ordering.nn_order, length=ordering.nn_length,
                                        optimal=False, method="nearest-neighbour")
+    elif isinstance(order, tuple):
+        if sorted(order) != list(range(len(clustering.groups))):
+            raise ValueError(f"choose_clusters: order {order} is not an order of {len(clustering.groups)} clusters")
+        points = np.vstack([scenario.ugv_start[:2], clustering.rendezvous, scenario.ugv_final[:2]])
+        length = path_length(distance_matrix(scenario, points), order)
+        ordering = dataclasses.replace(ordering, order=tuple(order), length=length,
+                                       optimal=ordering.optimal and length <= ordering.length + 1e-9,
+                                       method="given" if tuple(order) != ordering.order else ordering.method)
     elif order != "best":
-        raise ValueError(f"choose_clusters: order must be 'best' or 'nearest-neighbour', not {order!r}")
+        raise ValueError(f"choose_clusters: order must be 'best', 'nearest-neighbour' or a tuple, not {order!r}")
     groups = [clustering.groups[k] for k in ordering.order]
     clustered = with_clusters(scenario, groups, "computed")
     K, W = len(groups), scenario.window_nodes

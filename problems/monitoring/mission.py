@@ -281,6 +281,30 @@ def plan_sorties(
     return tuple(sorties)
 
 
+def _best_of_orders(
+    choice: ClusterChoice, law: RecoveryLaw, orders: int, verbose: bool, between_nodes: int | None
+) -> tuple[Scenario, WindowLayout, dict, UgvPlan]:
+    """The UGV plan (26) of each candidate order; the lowest T_f among the
+    converged ones (else the first order's), with every try in the record."""
+    from problems.monitoring.cluster_plan import choose_clusters
+    from problems.monitoring.ordering import candidate_orders
+
+    pending = dataclasses.replace(choice.scenario, clusters=(), clustering="pending")
+    tried, best = [], None
+    for order in candidate_orders(pending, choice.clustering.rendezvous, orders):
+        alt = choose_clusters(pending, law, clustering=choice.clustering, order=order)
+        ugv = plan_ugv(alt.scenario, law, verbose=verbose, between_nodes=between_nodes, layout=alt.layout)
+        converged = ugv.result.status == ptr.Status.CONVERGED
+        tried.append({"order": list(order), "route_length_m": alt.ordering.length, "T_f": float(ugv.t[-1]),
+                      "status": ugv.result.status.label, "ugv_s": ugv.solve_s + ugv.compile_s})
+        key = (not converged, float(ugv.t[-1]))
+        if best is None or key < best[0]:
+            best = (key, alt, ugv)
+    _, alt, ugv = best
+    record = {**alt.record(), "orders_tried": tried}
+    return alt.scenario, alt.layout, record, ugv
+
+
 def given_clustering(scenario: Scenario) -> dict:
     """The plan file's ``clustering`` record for clusters the scenario gives."""
     return {"source": "given", "clusters": [list(c.target_ids) for c in scenario.clusters],
@@ -296,6 +320,7 @@ def plan_mission(
     cluster: str | None = None,
     on_clusters: Callable[[Scenario, dict], None] | None = None,
     choice: ClusterChoice | None = None,
+    orders: int = 1,
 ) -> Mission:
     """Algorithm 1, steps 1-4, for a validated scenario.
 
@@ -305,7 +330,12 @@ def plan_mission(
     ``ScenarioError`` when ``planner.intervals`` cannot hold them). Default:
     ``"auto"`` for a ``[[targets]]`` scenario, else ``"given"``.
     ``on_clusters(scenario, record)`` is called once they are known.
-    ``choice``: clusters, order and windows already chosen (``cluster`` is then ``"auto"``)."""
+    ``choice``: clusters, order and windows already chosen (``cluster`` is then ``"auto"``).
+    ``orders``: with computed clusters, solve the UGV problem (26) for this
+    many candidate orders (:func:`problems.monitoring.ordering.candidate_orders`:
+    the shortest routes, and the nearest-neighbour order) and keep the
+    lowest T_f among the converged ones; each costs one more UGV solve.
+    Default 1: the shortest route's order only."""
     cluster = "auto" if choice is not None else cluster or ("auto" if scenario.clustering == "pending" else "given")
     if cluster not in ("given", "auto"):
         raise ValueError(f"plan_mission: cluster must be 'given' or 'auto', not {cluster!r}")
@@ -325,7 +355,10 @@ def plan_mission(
     if on_clusters is not None:
         on_clusters(scenario, record)
     t_c = time.perf_counter()
-    ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
+    if cluster == "auto" and orders > 1:
+        scenario, layout, record, ugv = _best_of_orders(choice, law, orders, verbose, between_nodes)
+    else:
+        ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
     t2 = time.perf_counter()
     sorties = plan_sorties(scenario, law, ugv, on_sortie)
     t3 = time.perf_counter()

@@ -177,5 +177,28 @@ def order_clusters(scenario: Scenario, rendezvous: np.ndarray) -> Ordering:
                     time.perf_counter() - t0)
 
 
-__all__ = ["Ordering", "distance_matrix", "held_karp", "nearest_neighbour", "order_clusters", "path_length",
-           "routing"]
+#: Clusters up to which :func:`candidate_orders` ranks every order (8! = 40320).
+RANK_ALL_MAX = 8
+
+
+def candidate_orders(scenario: Scenario, rendezvous: np.ndarray, count: int) -> list[tuple[int, ...]]:
+    """Up to ``count`` distinct orders to re-solve the UGV problem for, shortest
+    first: the ``count`` shortest of all orders up to :data:`RANK_ALL_MAX`
+    clusters, else the order of :func:`order_clusters`; with ``count >= 2``
+    the nearest-neighbour order is always among them."""
+    ordering = order_clusters(scenario, rendezvous)
+    points = np.vstack([scenario.ugv_start[:2], np.asarray(rendezvous, float).reshape(-1, 2), scenario.ugv_final[:2]])
+    K = len(points) - 2
+    if K <= RANK_ALL_MAX:
+        D = distance_matrix(scenario, points)
+        ranked = sorted(itertools.permutations(range(K)), key=lambda p: (path_length(D, p), p))
+        out = [tuple(int(k) for k in p) for p in ranked[:count]]
+    else:
+        out = [ordering.order]
+    if count >= 2 and ordering.nn_order not in out:
+        out = [*out[: count - 1], ordering.nn_order]
+    return out[:count]
+
+
+__all__ = ["Ordering", "candidate_orders", "distance_matrix", "held_karp", "nearest_neighbour", "order_clusters",
+           "path_length", "routing"]

@@ -36,6 +36,9 @@ def _clustering(plan: dict[str, Any]) -> list[str]:
         f"- **Visiting order:** computed, {order}: {rec.get('route_length_m', float('nan')) / 1000:.2f} km "
         f"(nearest-neighbour order {rec.get('nearest_neighbour_length_m', float('nan')) / 1000:.2f} km); "
         f"clustering and ordering took {rec.get('seconds', float('nan')):.2f} s",
+    ] + [
+        f"  - order {t['order']} tried: route {t['route_length_m'] / 1000:.2f} km, UGV {t['status']}, "
+        f"T_f {t['T_f']:.1f} s" for t in rec.get("orders_tried", [])
     ]
 
 

@@ -131,3 +131,95 @@ def test_the_report_and_plan_file_say_whether_the_clusters_were_computed(planned
     assert "computed by the planner from the targets: 5 clusters, the fewest possible" in text
     assert "Visiting order:** computed, the shortest route" in text and "33.03 km" in text
     json.dumps(plan)
+
+
+def test_the_checker_takes_computed_clusters_from_the_plan_and_still_checks_them(planned_mission) -> None:
+    from problems.monitoring.check import check_plan
+
+    _, _, mission = planned_mission
+    plan = plan_dict(mission)
+    flat = parse_scenario(flat_reference())
+    # The flat list's clusters are the plan's windows: the reference plan passes against it.
+    assert check_plan(plan_clusters(flat, plan), plan).ok
+    # Claimed clusters the UGV never served together fail the check, not pass it.
+    bad = copy.deepcopy(plan)
+    bad["clustering"] = {"source": "computed"}
+    w0, w1 = bad["windows"][0]["targets"], bad["windows"][1]["targets"]
+    w0[0], w1[0] = w1[0], w0[0]
+    report = check_plan(plan_clusters(flat, bad), bad)
+    assert not report.ok
+    failed = {v.item for v in report.violations}
+    assert "windows.nodes" in failed and "sorties.coverage" in failed
+
+
+@pytest.mark.slow
+def test_a_small_target_list_is_planned_end_to_end_and_passes_the_check(tmp_path: Path, capsys) -> None:
+    data = flat_reference()
+    data["name"] = "five-targets"
+    data["targets"] = [{"position": p} for p in ([12300.0, -1400.0], [4800.0, 2400.0], [5300.0, 2700.0],
+                                                 [11800.0, -1700.0], [5100.0, 2100.0])]
+    data["targets"][1]["name"] = "mast"
+    data["obstacles"] = [data["obstacles"][1]]
+    data["ugv"]["final"] = [17000.0, 0.0, 0.0, 0.0]
+    data["planner"]["intervals"] = 20
+    path = tmp_path / "scenario.toml"
+    path.write_text(to_toml(data))
+    out = tmp_path / "out"
+    assert main(["plan", str(path), "--out", str(out), "--quiet"]) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["clustering"]["source"] == "computed" and plan["clustering"]["count_optimal"]
+    assert [sorted(w["targets"]) for w in plan["windows"]] == [[1, 2, 4], [0, 3]]
+    assert plan["clustering"]["target_names"][1] == "mast"
+    assert "computed by the planner from the targets: 2 clusters" in (out / "report.md").read_text()
+    capsys.readouterr()
+    assert main(["check", str(path), str(out / "plan.json")]) == 0
+    assert "OK: 0 violations" in capsys.readouterr().out
+
+
+def test_orders_re_solves_the_ugv_per_candidate_and_keeps_the_lowest_converged_t_f(monkeypatch) -> None:
+    from types import SimpleNamespace
+
+    import problems.monitoring.mission as mission_module
+    import ptr
+
+    data = flat_reference()
+    data["targets"] = data["targets"][:7]  # clusters 0 and 1 of the reference, and ...
+    data["targets"].append({"position": [20700.0, 2300.0]})  # ... one far on
+    scenario = parse_scenario(data)
+    solved = []
+
+    def fake_plan_ugv(sc, law, *, verbose, between_nodes, layout):
+        order = tuple(c.target_ids[0] for c in sc.clusters)
+        solved.append(order)
+        # The one order that is not the shortest route is the fastest, but it does not converge;
+        # the third candidate converges with the lowest T_f.
+        t_f = {0: 9000.0, 1: 100.0, 2: 5000.0}[len(solved) - 1]
+        status = ptr.Status.MAX_ITERATIONS if len(solved) == 2 else ptr.Status.CONVERGED
+        return SimpleNamespace(t=np.array([0.0, t_f]), result=SimpleNamespace(status=status), solve_s=1.0,
+                               compile_s=0.5, windows=layout.windows)
+
+    monkeypatch.setattr(mission_module, "plan_ugv", fake_plan_ugv)
+    monkeypatch.setattr(mission_module, "plan_sorties", lambda *a, **k: ())
+    mission = mission_module.plan_mission(scenario, orders=3)
+    tried = mission.clustering["orders_tried"]
+    assert len(tried) == len(solved) == 3 and len({tuple(t["order"]) for t in tried}) == 3
+    assert [t["T_f"] for t in tried] == [9000.0, 100.0, 5000.0]
+    assert mission.ugv.t[-1] == 5000.0
+    assert mission.clustering["order"] == tried[2]["order"]
+    assert tried[0]["route_length_m"] <= min(t["route_length_m"] for t in tried[1:]) + 1e-6
+    assert tuple(c.target_ids[0] for c in mission.scenario.clusters) == solved[2]
+
+
+def test_candidate_orders_are_the_shortest_and_include_nearest_neighbour() -> None:
+    from problems.monitoring.ordering import candidate_orders, distance_matrix, order_clusters, path_length
+
+    scenario = parse_scenario(flat_reference())
+    rng = np.random.default_rng(2)
+    pts = scenario.targets[rng.choice(18, size=6, replace=False)]
+    cands = candidate_orders(scenario, pts, 4)
+    D = distance_matrix(scenario, np.vstack([scenario.ugv_start[:2], pts, scenario.ugv_final[:2]]))
+    lengths = [path_length(D, c) for c in cands]
+    best = order_clusters(scenario, pts)
+    assert len(set(cands)) == 4 and cands[0] == best.order
+    assert best.nn_order in cands
+    assert lengths[:-1] == sorted(lengths[:-1]) and lengths[0] == pytest.approx(best.length)
