@@ -2,6 +2,7 @@
 
     python -m benchmarks.clustering timing [--reps 3] [--out benchmarks/results/clustering_timing.json]
     python -m benchmarks.clustering plan --reference [--seeds 1000:1020] [--nn] [--out DIR]
+    python -m benchmarks.clustering table FILE.json          # the markdown table of a timing or plan run
 
 ``timing``: :func:`problems.monitoring.clustering.cluster_targets` plus
 :func:`problems.monitoring.ordering.order_clusters` on 1 to 25 targets, two
@@ -185,6 +186,36 @@ def generated(seeds: list[int]) -> list[tuple[str, dict[str, Any]]]:
     return out
 
 
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The markdown table of a ``timing`` or ``plan`` run."""
+    if rows and "layout" in rows[0]:
+        out = ["| targets | layout | obstacles | clusters | lower bound | proved | feasible groups | order | "
+               "cluster [s] | order [s] | total [s] |", "|" + "---:|" * 11]
+        for r in rows:
+            out.append(f"| {r['n']} | {r['layout']} | {r['obstacles']} | {r['clusters']} | {r['lower_bound']} | "
+                       f"{'yes' if r['optimal'] else 'no'} | {r['feasible_groups']} | {r['order_method']} | "
+                       f"{r['cluster_s']:.3f} | {r['order_s']:.3f} | {r['total_s']:.3f} |")
+        return "\n".join(out) + "\n"
+    from problems.monitoring.generate import broad_scenario_data
+
+    out = ["| scenario | targets | clusters (generator's) | lower bound | order | route [km] | NN route [km] | "
+           "status | T_f - T0 [s] | NN order T_f - T0 [s] | check | plan [s] |", "|" + "---:|" * 12]
+    for r in rows:
+        if "error" in r:
+            out.append(f"| {r['name']} | {r['targets']} | rejected: {r['error']} |" + " |" * 9)
+            continue
+        given = 5 if r["name"] == "reference-targets" else len(broad_scenario_data(int(r["name"].split("-")[1]))[
+            "clusters"])
+        nn = "same order"
+        if "nn_T_f" in r:
+            nn = f"{r['nn_T_f'] - (r['T_f'] - r['T_f_minus_T0']):.1f} ({r['nn_status']})"
+        out.append(
+            f"| {r['name']} | {r['targets']} | {r['clusters']} ({given}) | {r['lower_bound']} | {r['order_method']} | "
+            f"{r['route_m'] / 1000:.2f} | {r['nn_route_m'] / 1000:.2f} | {r['status']} | {r['T_f_minus_T0']:.1f} | "
+            f"{nn} | {'passed' if r['check_ok'] else 'FAILED (' + str(r['violations']) + ')'} | {r['plan_s']:.0f} |")
+    return "\n".join(out) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -196,7 +227,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default=None, help="A:B, broad generator seeds (targets flattened)")
     p.add_argument("--nn", action="store_true", help="also plan the nearest-neighbour order where it differs")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/clustering_plans")
+    tb = sub.add_parser("table")
+    tb.add_argument("file", type=Path)
     args = parser.parse_args(argv)
+    if args.command == "table":
+        print(markdown(json.loads(args.file.read_text())), end="")
+        return 0
     if args.command == "timing":
         rows = timing(args.reps)
         write_results(args.out, json.dumps(rows, indent=1))

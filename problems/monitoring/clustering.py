@@ -8,7 +8,11 @@ R_K(p_m^j, level gamma_max) (15) share a point: the loader's test
 (:meth:`RecoveryLaw.common_rendezvous_point`, ``max_j max(V_c, V_e / gamma)
 <= level``) at ``level = CLUSTER_LEVEL``. Where an obstacle (6) comes near a
 member's set, the shared point must also lie outside every obstacle grown by
-``OBSTACLE_CLEARANCE``: tested on a fixed lattice of points (below).
+``OBSTACLE_CLEARANCE``: the group needs a shared point of a fixed lattice
+(spacing ``disk_radius / 40``, 25 m in the case study) in every member's
+set and outside the grown obstacles. That is conservative (a shared free
+region thinner than the lattice is missed) and, the lattice being fixed,
+closed under subsets as well.
 
 Feasibility is closed under subsets (a subset's sets share every point the
 group's share), which the enumeration uses to prune:
@@ -36,9 +40,12 @@ for a partition into K groups, for K = ceil(N_m / uav.count), K + 1, ...
 targets that contains it, largest first; a branch ends when the targets left
 need more than the groups left): a search that ends without a partition
 proves K too few, one that finds one at the proven bound proves it optimal.
-The search has a time budget (part of :data:`SOLVE_BUDGET`); CP-SAT is given
-its partition as a hint and its proven bound as a constraint, so a proved
-warm start costs CP-SAT only its check. When neither closes the gap in time,
+The search has a time budget (part of :data:`SOLVE_BUDGET`). A proved
+partition skips CP-SAT's count stage; otherwise CP-SAT minimizes the count
+from the search's (or the greedy's) partition as a hint, with the proven
+bound as a constraint. Either way CP-SAT's compactness stage then starts
+from the best partition and has the rest of the budget. When neither
+closes the gap in time,
 ``Clustering.optimal`` is false and ``lower_bound`` states the gap; when
 neither finds a partition, the greedy set cover (largest feasible group of
 the uncovered targets first) is the fallback.
