@@ -158,7 +158,12 @@ def plan_one(name: str, data: dict[str, Any], out: Path, nn: bool) -> dict[str, 
                order=rec["order"], order_method=rec["order_method"], route_m=rec["route_length_m"],
                nn_route_m=rec["nearest_neighbour_length_m"], choose_s=rec["seconds"])
     t0 = time.perf_counter()
-    mission = plan_mission(scenario, choice=choice)
+    try:
+        mission = plan_mission(scenario, choice=choice)
+    except Exception as err:  # a row of the table, not the end of the run (e.g. a launch with no feasible flight)
+        row.update(ok=False, failed=f"{type(err).__name__}: {err}"[:300], plan_s=time.perf_counter() - t0)
+        print(json.dumps(row), flush=True)
+        return row
     plan = write_plan(folder / "plan.json", mission)
     report = check_plan(plan_clusters(scenario, plan), plan)
     row.update(status=plan["status"], T_f=plan["T_f"], T_f_minus_T0=plan["T_f"] - scenario.T0,
@@ -204,6 +209,11 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         if "error" in r:
             out.append(f"| {r['name']} | {r['targets']} | rejected: {r['error']} |" + " |" * 9)
             continue
+        if "failed" in r:
+            out.append(f"| {r['name']} | {r['targets']} | {r['clusters']} | {r['lower_bound']} | {r['order_method']} | "
+                       f"{r['route_m'] / 1000:.2f} | {r['nn_route_m'] / 1000:.2f} | planning raised: "
+                       f"{r['failed'].split(':')[0]} | | | | {r['plan_s']:.0f} |")
+            continue
         given = 5 if r["name"] == "reference-targets" else len(broad_scenario_data(int(r["name"].split("-")[1]))[
             "clusters"])
         nn = "same order"
@@ -227,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default=None, help="A:B, broad generator seeds (targets flattened)")
     p.add_argument("--nn", action="store_true", help="also plan the nearest-neighbour order where it differs")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/clustering_plans")
+    p.add_argument("--append", action="store_true", help="keep DIR/results.json's rows and plan only the others")
     tb = sub.add_parser("table")
     tb.add_argument("file", type=Path)
     args = parser.parse_args(argv)
@@ -245,6 +256,10 @@ def main(argv: list[str] | None = None) -> int:
         cases += generated(list(parse_seeds(args.seeds)))
     rows = []
     results = args.out / "results.json"
+    if args.append and results.exists():
+        rows = json.loads(results.read_text())
+        done = {r["name"] for r in rows}
+        cases = [(n, d) for n, d in cases if n not in done]
     for name, data in cases:
         rows.append(plan_one(name, data, args.out, args.nn))
         write_results(results, json.dumps(rows, indent=1))
