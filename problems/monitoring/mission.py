@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -32,6 +33,9 @@ from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv import UGV_SETTINGS, WindowLayout, ugv_problem, window_layout
+
+if TYPE_CHECKING:
+    from problems.monitoring.cluster_plan import ClusterChoice
 
 
 @dataclass(frozen=True)
@@ -221,6 +225,10 @@ class Mission:
     ugv: UgvPlan
     sorties: tuple[Sortie, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    #: How the clusters were chosen (the plan file's extra key ``clustering``):
+    #: ``{"source": "given", ...}`` or the computed record of
+    #: :meth:`problems.monitoring.cluster_plan.ClusterChoice.record`.
+    clustering: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -356,22 +364,89 @@ def plan_sorties(
     return tuple(sorties)
 
 
+def _best_of_orders(
+    choice: ClusterChoice, law: RecoveryLaw, orders: int, verbose: bool, between_nodes: int | None
+) -> tuple[Scenario, WindowLayout, dict, UgvPlan]:
+    """The UGV plan (26) of each candidate order; the lowest T_f among the
+    converged ones (else the first order's), with every try in the record."""
+    from problems.monitoring.cluster_plan import choose_clusters
+    from problems.monitoring.ordering import candidate_orders
+
+    pending = dataclasses.replace(choice.scenario, clusters=(), clustering="pending")
+    tried, best = [], None
+    for order in candidate_orders(pending, choice.clustering.rendezvous, orders):
+        alt = choose_clusters(pending, law, clustering=choice.clustering, order=order)
+        ugv = plan_ugv(alt.scenario, law, verbose=verbose, between_nodes=between_nodes, layout=alt.layout)
+        converged = ugv.result.status == ptr.Status.CONVERGED
+        tried.append({"order": list(order), "route_length_m": alt.ordering.length, "T_f": float(ugv.t[-1]),
+                      "status": ugv.result.status.label, "ugv_s": ugv.solve_s + ugv.compile_s})
+        key = (not converged, float(ugv.t[-1]))
+        if best is None or key < best[0]:
+            best = (key, alt, ugv)
+    _, alt, ugv = best
+    record = {**alt.record(), "orders_tried": tried}
+    return alt.scenario, alt.layout, record, ugv
+
+
+def given_clustering(scenario: Scenario) -> dict:
+    """The plan file's ``clustering`` record for clusters the scenario gives."""
+    return {"source": "given", "clusters": [list(c.target_ids) for c in scenario.clusters],
+            "order": list(range(len(scenario.clusters)))}
+
+
 def plan_mission(
     scenario: Scenario,
     *,
     verbose: bool = False,
     on_sortie: Callable[[Sortie], None] | None = None,
     between_nodes: int | None = None,
+    cluster: str | None = None,
+    on_clusters: Callable[[Scenario, dict], None] | None = None,
+    choice: ClusterChoice | None = None,
+    orders: int = 1,
     workers: int = 1,
 ) -> Mission:
-    """Algorithm 1, steps 1-4, for a validated scenario (``workers``: processes for the sorties,
-    :func:`plan_sorties`)."""
+    """Algorithm 1, steps 1-4, for a validated scenario.
+
+    ``cluster``: ``"given"`` (the scenario's clusters, in its order) or
+    ``"auto"`` (the planner forms them and their order from the targets,
+    :func:`problems.monitoring.cluster_plan.choose_clusters`; raises
+    ``ScenarioError`` when ``planner.intervals`` cannot hold them). Default:
+    ``"auto"`` for a ``[[targets]]`` scenario, else ``"given"``.
+    ``on_clusters(scenario, record)`` is called once they are known.
+    ``choice``: clusters, order and windows already chosen (``cluster`` is then ``"auto"``).
+    ``orders``: with computed clusters, solve the UGV problem (26) for this
+    many candidate orders (:func:`problems.monitoring.ordering.candidate_orders`:
+    the shortest routes, and the nearest-neighbour order) and keep the
+    lowest T_f among the converged ones; each costs one more UGV solve.
+    Default 1: the shortest route's order only.
+    ``workers``: processes for the sorties (:func:`plan_sorties`)."""
+    cluster = "auto" if choice is not None else cluster or ("auto" if scenario.clustering == "pending" else "given")
+    if cluster not in ("given", "auto"):
+        raise ValueError(f"plan_mission: cluster must be 'given' or 'auto', not {cluster!r}")
+    if cluster == "given" and scenario.clustering == "pending":
+        raise ValueError("plan_mission: the scenario gives targets, not clusters: use cluster='auto'")
     t0 = time.perf_counter()
     law = recovery_law(scenario.uav)
     t1 = time.perf_counter()
-    ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes)
+    layout = None
+    if cluster == "auto":
+        from problems.monitoring.cluster_plan import choose_clusters
+
+        choice = choice or choose_clusters(scenario, law)
+        scenario, layout, record = choice.scenario, choice.layout, choice.record()
+    else:
+        record = given_clustering(scenario)
+    if on_clusters is not None:
+        on_clusters(scenario, record)
+    t_c = time.perf_counter()
+    if cluster == "auto" and orders > 1:
+        scenario, layout, record, ugv = _best_of_orders(choice, law, orders, verbose, between_nodes)
+    else:
+        ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
     t2 = time.perf_counter()
     sorties = plan_sorties(scenario, law, ugv, on_sortie, workers=workers)
     t3 = time.perf_counter()
-    timings = {"reachable_set_s": t1 - t0, "ugv_s": t2 - t1, "sorties_s": t3 - t2, "total_s": t3 - t0}
-    return Mission(scenario, law, ugv, sorties, timings)
+    timings = {"reachable_set_s": t1 - t0, "clustering_s": t_c - t1, "ugv_s": t2 - t_c, "sorties_s": t3 - t2,
+               "total_s": t3 - t0}
+    return Mission(scenario, law, ugv, sorties, timings, record)
