@@ -26,7 +26,8 @@ same results as on one.
 
 Exit status of ``plan``: 0 planned (converged and the check passed); 1 solved
 but not converged, infeasible, or failing the check (plan.json is still
-written, with its status); 2 bad input (nothing is written).
+written, with its status), or a target left no feasible sortie (one message
+naming it; nothing is written); 2 bad input (nothing is written).
 Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 ``simulate`` executes the plan (Algorithm 1 steps 5-14) ``--runs`` times with
 an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
@@ -144,7 +145,7 @@ def _plan(args: argparse.Namespace) -> int:
     # not import is an error here, before any planning, never a skipped check.
     from problems.monitoring.check import check_plan, format_report
     from problems.monitoring.figures import write_figures
-    from problems.monitoring.mission import plan_mission
+    from problems.monitoring.mission import SortieError, plan_mission
     from problems.monitoring.outputs import StagedOutputs, write_atomically
     from problems.monitoring.plan_file import write_plan
     from problems.monitoring.report import render_report
@@ -175,6 +176,9 @@ def _plan(args: argparse.Namespace) -> int:
     except ScenarioError as err:
         print(f"ptr-mission: {err}", file=sys.stderr)
         return 2
+    except SortieError as err:  # the UGV plan leaves a target no feasible sortie: nothing is written
+        print(f"ptr-mission: the UAV sorties cannot be planned: {err}", file=sys.stderr)
+        return 1
     scenario = mission.scenario
     for tried in mission.clustering.get("orders_tried", []):
         print(f"  order {tried['order']}: route {tried['route_length_m'] / 1000:.2f} km, UGV {tried['status']}, "

@@ -308,6 +308,15 @@ class SortiePlanner:
                       monitoring_linear, time.perf_counter() - t_start)
 
 
+class SortieError(RuntimeError):
+    """A target's sortie cannot be planned (no feasible launch, no energy
+    left for it, ...): the message names the target, its cluster and UAV."""
+
+
+def _named(task: SortieTask, err: ValueError) -> SortieError:
+    return SortieError(f"target {task.target} (cluster {task.cluster}, UAV {task.uav}): {err}")
+
+
 #: The worker process's planner (:func:`_start_worker`).
 _WORKER: SortiePlanner | None = None
 
@@ -343,22 +352,30 @@ def plan_sorties(
     The sorties are independent given the UGV plan (:func:`sortie_tasks`):
     with ``workers > 1`` they are solved on that many processes (each builds
     its own solvers once), with the same results as one after another.
-    ``on_sortie`` sees them in visiting order either way."""
+    ``on_sortie`` sees them in visiting order either way. A sortie that
+    cannot be planned raises :class:`SortieError` naming its target."""
     tasks = sortie_tasks(scenario, ugv)
     workers = sortie_workers(workers, len(tasks))
     sorties = []
     if workers == 1:
         planner = SortiePlanner(scenario, law, ugv)
         for task in tasks:
-            sorties.append(planner.plan(task))
+            try:
+                sorties.append(planner.plan(task))
+            except ValueError as err:
+                raise _named(task, err) from None
             if on_sortie is not None:
                 on_sortie(sorties[-1])
         return tuple(sorties)
     # "spawn": JAX's threads do not survive a fork.
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_start_worker,
                              initargs=(scenario, law, ugv)) as pool:
-        for future in [pool.submit(_plan_in_worker, task) for task in tasks]:
-            sorties.append(future.result())
+        for task, future in [(task, pool.submit(_plan_in_worker, task)) for task in tasks]:
+            try:
+                sorties.append(future.result())
+            except ValueError as err:
+                pool.shutdown(cancel_futures=True)
+                raise _named(task, err) from None
             if on_sortie is not None:
                 on_sortie(sorties[-1])
     return tuple(sorties)

@@ -8,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import ptr
@@ -186,3 +187,30 @@ def test_bad_scenario_exits_2_and_writes_nothing(tmp_path: Path, capsys, edit, n
 def test_missing_scenario_exits_2(tmp_path: Path, capsys) -> None:
     assert main(["plan", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "out")]) == 2
     assert "no such scenario file" in capsys.readouterr().err
+
+
+def test_a_target_without_a_feasible_sortie_is_one_message_and_nothing_written(planned_mission, monkeypatch,
+                                                                               tmp_path, capsys) -> None:
+    """A UGV plan that leaves a target no feasible launch (seen on a generated
+    scenario) ends ``plan`` with exit 1 and one message naming the target, its
+    cluster and UAV: no traceback, no file."""
+    import problems.monitoring.launch as launch_module
+    import problems.monitoring.mission as mission_module
+
+    _, _, mission = planned_mission
+    monkeypatch.setattr(mission_module, "plan_ugv", lambda *a, **k: mission.ugv)
+    real = launch_module.LaunchPlanner.plan
+
+    def infeasible_for_target_7(self, p_m, *args, **kwargs):
+        if np.allclose(p_m, mission.scenario.targets[7]):
+            raise ValueError("no feasible launch to p_m (simulated)")
+        return real(self, p_m, *args, **kwargs)
+
+    monkeypatch.setattr(launch_module.LaunchPlanner, "plan", infeasible_for_target_7)
+    out = tmp_path / "out"
+    assert main(["plan", "--out", str(out), "--quiet", "--workers", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    target = next(s for s in mission.sorties if s.target == 7)
+    assert err == [f"ptr-mission: the UAV sorties cannot be planned: target 7 (cluster {target.cluster}, "
+                   f"UAV {target.uav}): no feasible launch to p_m (simulated)"]
+    assert not out.exists() or not any(out.iterdir())
