@@ -27,10 +27,12 @@ L_WB = 2.0
 STEER_MAX = math.radians(5.0)
 
 
-def _random_interval(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """A start state, node inputs ``u_k``, ``u_{k+1}`` and a duration whose speed stays in [0, 10]."""
+def _random_interval(rng: np.random.Generator, s_max: float = 400.0,
+                     spread: float = 1e3) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A start state (position within ``spread`` of the origin), node inputs
+    ``u_k``, ``u_{k+1}`` and a duration up to ``s_max`` whose speed stays in [0, 10]."""
     while True:
-        s = float(rng.uniform(5.0, 400.0))
+        s = float(rng.uniform(5.0, s_max))
         v0 = float(rng.uniform(0.0, 10.0))
         a0, a1 = rng.uniform(-10.0 / s, 10.0 / s, 2)
         tau = np.linspace(0.0, 1.0, 101)
@@ -38,7 +40,7 @@ def _random_interval(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, 
         if v.min() >= 0.0 and v.max() <= 10.0:
             break
     d0, d1 = rng.uniform(-STEER_MAX, STEER_MAX, 2) * rng.choice([1.0, 0.05])
-    x0 = np.array([*rng.uniform(-1e3, 1e3, 2), rng.uniform(-math.pi, math.pi), v0])
+    x0 = np.array([*rng.uniform(-spread, spread, 2), rng.uniform(-math.pi, math.pi), v0])
     return x0, np.array([a0, d0]), np.array([a1, d1]), s
 
 

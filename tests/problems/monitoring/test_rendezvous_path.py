@@ -20,24 +20,14 @@ from problems.monitoring.rendezvous_path import (
     point_deviations,
     rendezvous_path_constraint,
 )
+from tests.problems.monitoring.test_keep_out import _random_interval as random_interval
 
-L_WB = 2.0
-STEER_MAX = math.radians(5.0)
+L_WB = 2.0  # as in test_keep_out, whose interval draw this reuses
 
 
 def _random_interval(rng: np.random.Generator):
-    """A start state, node inputs and a duration whose speed stays in [0, 10] m/s."""
-    while True:
-        s = float(rng.uniform(5.0, 600.0))
-        v0 = float(rng.uniform(0.0, 10.0))
-        a0, a1 = rng.uniform(-10.0 / s, 10.0 / s, 2)
-        tau = np.linspace(0.0, 1.0, 101)
-        v = v0 + s * a0 * tau + 0.5 * s * (a1 - a0) * tau**2
-        if v.min() >= 0.0 and v.max() <= 10.0:
-            break
-    d0, d1 = rng.uniform(-STEER_MAX, STEER_MAX, 2) * rng.choice([1.0, 0.05])
-    x0 = np.array([*rng.uniform(-500.0, 500.0, 2), rng.uniform(-math.pi, math.pi), v0])
-    return x0, np.array([a0, d0]), np.array([a1, d1]), s
+    """As the keep-outs' tests draw them, with intervals up to 600 s near the origin."""
+    return random_interval(rng, s_max=600.0, spread=500.0)
 
 
 def _random_spd(rng: np.random.Generator, radius: float) -> np.ndarray:
