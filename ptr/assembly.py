@@ -143,6 +143,16 @@ class DirectRows:
             for b, start in part.slots:
                 part.values[start:start + b.coeff.size] = np.asarray(b.coeff.value, float).ravel()
             part.matrix.data = part.values[part.order]
-            offsets = [-np.asarray(b.offset.value, float).ravel() for b, _ in part.slots]
-            out += [part.matrix, np.concatenate(offsets) if offsets else np.zeros(0)]
+            out += [part.matrix, self._offsets(part)]
         return out[0], out[1], out[2], out[3]
+
+    def offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(b_eq, b_ineq)`` alone: the right-hand sides when only the offsets
+        changed since :meth:`assemble` (the second-order correction)."""
+        assert self._parts, "bind() first"
+        return self._offsets(self._parts[True]), self._offsets(self._parts[False])
+
+    @staticmethod
+    def _offsets(part: _Part) -> np.ndarray:
+        offsets = [-np.asarray(b.offset.value, float).ravel() for b, _ in part.slots]
+        return np.concatenate(offsets) if offsets else np.zeros(0)

@@ -405,6 +405,10 @@ class Subproblem:
                      + self.curvature_expr)
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
         self.rows = DirectRows(blocks) if self.direct else None
+        #: The last direct solve's conic data, and whether the next solve may reuse it
+        #: (set by :meth:`shift_rows`, cleared by any other change of values).
+        self._stacked: tuple | None = None
+        self._offsets_only = False
         if not self.cvx.is_dpp():
             raise ValueError(
                 f"Problem {problem.name!r}: the convex subproblem is not DPP; a plugin's convex cost or "
@@ -467,6 +471,7 @@ class Subproblem:
         units), and the curvature factors ``{tag: R[n, a, a]}`` (default none).
 
         Raises :class:`StructureError` when a left-out column is non-zero."""
+        self._offsets_only = False
         self.dyn_coeff.value = _active(model.dyn_coeff, self.dyn_cols)
         self.dyn_offset.value = np.asarray(model.dyn_offset, float).copy()
         for G, g0, field_name, i, cols in self.con_groups:
@@ -490,6 +495,7 @@ class Subproblem:
     def _set_reference(self, ref_h: tuple[np.ndarray, ...], constants: dict[str, np.ndarray]) -> None:
         """The parameters a plugin's convex terms may read: the reference in
         physical units (``v.ref``) and the runtime constants (``v.c``)."""
+        self._offsets_only = False
         sc = self.scaling
         Xh_ref, Uh_ref, sh_ref, ph_ref = ref_h
         self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
@@ -548,6 +554,8 @@ class Subproblem:
         for index, shift in constraints.items():
             g0 = self.con_groups[index][1]
             g0.value = g0.value + np.asarray(shift, float)
+        # Only the direct rows' offsets moved: the next solve keeps the rest of its conic data.
+        self._offsets_only = self.rows is not None and self._stacked is not None
 
     def multipliers(self) -> Multipliers:
         """The last solve's multipliers of its linearized rows, laid out for
@@ -589,20 +597,29 @@ class Subproblem:
         import clarabel
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 
-        data, chain, inverse_data = self.cvx.get_problem_data(
-            ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
-        dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
-        A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
-        P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
-        M_eq, b_eq, M_in, b_in = self.rows.assemble()
-        z = dims.zero
-        A_all = sp.vstack([M_eq, A[:z], M_in, A[z:]], format="csc")
+        if self._offsets_only:
+            # The second-order correction: CVXPY's data and the rows' coefficients are
+            # those of the last solve; only the right-hand side of the direct rows moved.
+            P, q, A_all, b, z, cones, chain, inverse_data = self._stacked
+            b_eq, b_in = self.rows.offsets()
+        else:
+            data, chain, inverse_data = self.cvx.get_problem_data(
+                ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
+            dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
+            A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
+            P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
+            M_eq, b_eq, M_in, b_in = self.rows.assemble()
+            z = dims.zero
+            A_all = sp.vstack([M_eq, A[:z], M_in, A[z:]], format="csc")
+            rest = [c for c in dims_to_solver_cones(dims)
+                    if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
+            n_zero, n_nonneg = z + b_eq.size, dims.nonneg + b_in.size
+            cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
+                [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
+            self._stacked = (P, q, A_all, b, z, cones, chain, inverse_data)
+        self._offsets_only = False
         b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
-        rest = [c for c in dims_to_solver_cones(dims)
-                if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
-        n_zero, n_nonneg = z + b_eq.size, dims.nonneg + b_in.size
-        cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
-            [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
+        n_zero = z + b_eq.size
         try:
             sol = clarabel.DefaultSolver(P, q, A_all, b_all, cones, self._clarabel_settings).solve()
         except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)

@@ -71,6 +71,37 @@ def test_direct_rows_solve_the_same_subproblems_as_cvxpy(make) -> None:
     np.testing.assert_allclose(a.p, b.p, rtol=1e-6, atol=1e-9)
 
 
+@pytest.mark.parametrize("make", [unicycle_obstacles.make, _every_kind_of_row], ids=["unicycle", "every_row"])
+def test_a_shifted_solve_reuses_the_data_and_solves_the_shifted_subproblem(make) -> None:
+    """The second-order correction's solve (``shift_rows`` then ``solve``) keeps
+    the last solve's conic data and restacks only the right-hand side; it must
+    solve the same shifted subproblem as the CVXPY path, and a fresh
+    ``update`` must not reuse anything."""
+    problem = make()
+    solvers = [ptr.Solver(problem, ptr.Settings(verbose=False, direct_rows=d)) for d in (True, False)]
+    guess = problem.guess({})
+    rng = np.random.default_rng(3)
+    shifted = []
+    for solver in solvers:
+        sub = solver.subproblem
+        ref_h = solver.scaling.to_scaled(guess.X, guess.U, guess.s, guess.p)
+        sub.update(solver.model(guess), ref_h, {}, w_tr=1.0, w_vc=1e2, w_vb=1e2)
+        first = sub.solve()
+        rng = np.random.default_rng(3)
+        shifts = {i: 1e-2 * rng.normal(size=g0.shape) for i, (_G, g0, *_rest) in enumerate(sub.con_groups)}
+        sub.shift_rows(1e-2 * rng.normal(size=sub.dyn_offset.shape), shifts)
+        second = sub.solve()
+        assert first.status is second.status is SubproblemStatus.OPTIMAL
+        assert np.max(np.abs(second.Xh - first.Xh)) > 1e-6  # the shift moved the solution
+        sub.update(solver.model(guess), ref_h, {}, w_tr=1.0, w_vc=1e2, w_vb=1e2)
+        again = sub.solve()  # the shift is gone with the update
+        np.testing.assert_allclose(again.Xh, first.Xh, atol=1e-9)
+        shifted.append(second)
+    np.testing.assert_allclose(shifted[0].Xh, shifted[1].Xh, atol=1e-6)
+    np.testing.assert_allclose(shifted[0].Uh, shifted[1].Uh, atol=1e-6)
+    assert shifted[0].cost == pytest.approx(shifted[1].cost, rel=1e-6, abs=1e-8)
+
+
 def test_direct_rows_converge_to_the_same_plan() -> None:
     problem = unicycle_obstacles.make()
     settings = ptr.Settings(verbose=False)
