@@ -191,6 +191,59 @@ def generated(seeds: list[int]) -> list[tuple[str, dict[str, Any]]]:
     return out
 
 
+def scattered_data(seed: int) -> dict[str, Any]:
+    """A flat target list that no generator grouped: ``generate.broad_scenario_data(seed)``'s
+    route, vehicles and obstacles, with its targets replaced by 1-25 targets
+    (uniform count) scattered around its cluster centres up to 1.5 km away
+    (so that one centre's targets may need several clusters, and two centres'
+    targets may share one), a fifth of them near-twins 30-150 m from an
+    earlier target; a target within 400 m of an obstacle is drawn again.
+    ``planner.intervals`` is raised, where the clusters the planner forms
+    need it, to their windows' minimum plus one interval per cluster."""
+    from problems.monitoring.generate import _clearance, broad_scenario_data
+
+    base = broad_scenario_data(seed)
+    rng = np.random.default_rng([seed, 15])
+    centres = np.array([np.mean(np.asarray(c["targets"], float), axis=0) for c in base["clusters"]])
+    ellipses = [(np.asarray(o["center"], float), *o["semi_axes"], np.radians(o["angle_deg"]))
+                for o in base["obstacles"]]
+    n = int(rng.integers(1, 26))
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        if pts and rng.random() < 0.2:
+            r, anchor = rng.uniform(30.0, 150.0), pts[int(rng.integers(len(pts)))]
+        else:
+            r, anchor = 1500.0 * np.sqrt(rng.random()), centres[int(rng.integers(len(centres)))]
+        phi = rng.uniform(0.0, 2.0 * np.pi)
+        p = anchor + r * np.array([np.cos(phi), np.sin(phi)])
+        if all(_clearance(e, p[None, :]) >= 400.0 for e in ellipses):
+            pts.append(p)
+    data = flatten(base, f"scattered-{seed}")
+    data["targets"] = [{"position": [round(float(x), 1), round(float(y), 1)]} for x, y in pts]
+    # As a user told "planner.intervals = N: the targets form K clusters ... need N >= ..." would:
+    # enough intervals for the windows of the clusters the planner forms, plus one transit interval each.
+    from problems.monitoring.clustering import cluster_targets
+    from problems.monitoring.reachable import recovery_law
+    from problems.monitoring.scenario import ScenarioError, min_window_intervals, parse_scenario
+
+    W, count = int(data["planner"]["window_nodes"]), int(data["uav"]["count"])
+    fewest = -(-n // count)  # the loader's own bound on the clusters: at most uav.count targets each
+    data["planner"] = {**data["planner"],
+                       "intervals": max(int(data["planner"]["intervals"]), min_window_intervals(fewest, W) + fewest)}
+    try:
+        scenario = parse_scenario(data)
+    except ScenarioError:  # a list the loader rejects: plan_one records the rejection and its message
+        return data
+    K = len(cluster_targets(scenario, recovery_law(scenario.uav)).groups)
+    need = min_window_intervals(K, scenario.window_nodes) + K
+    data["planner"] = {**data["planner"], "intervals": max(int(data["planner"]["intervals"]), need)}
+    return data
+
+
+def scattered(seeds: list[int]) -> list[tuple[str, dict[str, Any]]]:
+    return [(f"scattered-{seed}", scattered_data(seed)) for seed in seeds]
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The markdown table of a ``timing`` or ``plan`` run."""
     if rows and "layout" in rows[0]:
@@ -215,7 +268,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                        f"{r['failed'].split(':')[0]} | | | | {r['plan_s']:.0f} |")
             continue
         given = 5 if r["name"] == "reference-targets" else len(broad_scenario_data(int(r["name"].split("-")[1]))[
-            "clusters"])
+            "clusters"])  # for scattered-SEED: the centres the targets were scattered around
         nn = "same order"
         if "nn_T_f" in r:
             nn = f"{r['nn_T_f'] - (r['T_f'] - r['T_f_minus_T0']):.1f} ({r['nn_status']})"
@@ -235,6 +288,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("plan")
     p.add_argument("--reference", action="store_true")
     p.add_argument("--seeds", default=None, help="A:B, broad generator seeds (targets flattened)")
+    p.add_argument("--scattered", default=None,
+                   help="A:B, flat lists scattered around broad draws' centres (scattered_data)")
     p.add_argument("--nn", action="store_true", help="also plan the nearest-neighbour order where it differs")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/clustering_plans")
     p.add_argument("--append", action="store_true", help="keep DIR/results.json's rows and plan only the others")
@@ -254,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
         cases.append(("reference-targets", flatten(ref, "paper-case-study-targets")))
     if args.seeds:
         cases += generated(list(parse_seeds(args.seeds)))
+    if args.scattered:
+        cases += scattered(list(parse_seeds(args.scattered)))
     rows = []
     results = args.out / "results.json"
     if args.append and results.exists():
