@@ -124,8 +124,13 @@ def test_an_unknown_clarabel_option_is_named_when_the_solver_is_built() -> None:
     settings = ptr.Settings(solver_options={"max_iter": 50, "no_such_option": 1}, verbose=False)
     with pytest.raises(ValueError, match=r"Settings\.solver_options: .*'no_such_option'"):
         ptr.Solver(unicycle_obstacles.make(), settings)
-    solver = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(settings, solver_options={"max_iter": 50}))
-    assert solver.subproblem._clarabel_settings.max_iter == 50
+    # A known option is applied: one interior-point iteration cannot solve the first subproblem.
+    solver = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(settings, solver_options={"max_iter": 1}))
+    first = solver.solve(settings=dataclasses.replace(solver.settings, max_iterations=1)).history[0]
+    assert first.subproblem is not SubproblemStatus.OPTIMAL
+    plenty = ptr.Solver(unicycle_obstacles.make(), dataclasses.replace(settings, solver_options={"max_iter": 200}))
+    assert plenty.solve(settings=dataclasses.replace(plenty.settings, max_iterations=1)).history[0].subproblem \
+        is SubproblemStatus.OPTIMAL
 
 
 def test_a_backend_error_is_a_failed_subproblem_not_an_exception(monkeypatch) -> None:

@@ -50,11 +50,8 @@ def test_between_node_points_keep_the_whole_path_out() -> None:
 
 def test_constraint_imposed_nowhere_is_refused() -> None:
     with pytest.raises(ValueError, match="imposed nowhere"):
-        uo.make(obstacles=()).__class__(
-            **{**uo.make(obstacles=()).__dict__,
-               "nonconvex_constraints": (ptr.NonconvexConstraint(name="g", fn=lambda x, u, p, c: x[0],
-                                                                 at_nodes=False),)}
-        )
+        replace(uo.make(obstacles=()), nonconvex_constraints=(
+            ptr.NonconvexConstraint(name="g", fn=lambda x, u, p, c: x[0], at_nodes=False),))
 
 
 def _speed_limited(per_interval: bool) -> tuple[ptr.Problem, ptr.Result]:
