@@ -4,12 +4,17 @@
     p_x' = v cos(theta), p_y' = v sin(theta), theta' = v tan(delta) / L, v' = a   (18)
     0 <= v <= v_max, |a| <= a_max, |delta| <= delta_max                          (19)
     outside every obstacle ellipse (6): linearized every PTR iteration
-    per cluster, window nodes k1..k2:  sum s_k >= T_min and, for every target j
+    per cluster, window nodes k1..k2:  sum s_k >= T_w and, for every target j
     of the cluster and every window node k,
         (p_k - p_m^j)^T P_c,pp (p_k - p_m^j) <= 1,
         (p_k - p_m^j)^T P_e,pp (p_k - p_m^j) <= gamma_e^(j) <= gamma_max     (25)
     cost (26a): w_t sum s_k + w_u sum u_k^T u_k + w_gamma sum gamma_e^(j) / gamma_max
     (the static parameters ``p`` of the problem are gamma_e / gamma_max)
+
+``T_w`` (:func:`window_duration`) is ``T_min``, or, when that is shorter,
+the recovery flight's ``T_rec`` (17) plus a bound on a launch flight from
+the window to its target: a window shorter than that leaves no launch (29)
+that reaches its target before the recovery (27) leaves it.
 
 The rendezvous constraints are convex in (p_k, gamma) and are passed to the
 subproblem as such at the window nodes (vectorized over all window nodes and
@@ -51,6 +56,7 @@ integrated under stop-and-go speeds and route-following steering);
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -94,6 +100,38 @@ def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
     if scenario.clusters[0].window is not None:
         return WindowLayout(tuple(c.window for c in scenario.clusters), rv)
     return WindowLayout(auto_windows(scenario, rv), rv)
+
+
+def launch_flight_bound(scenario: Scenario, law: RecoveryLaw) -> float:
+    """An upper bound [s] on the launch flight (29) from any UGV position in a
+    rendezvous set R_K(p_m, gamma_max) (16) to a hover at p_m: a flight that
+    first brakes the UGV's velocity (at most ``ugv.v_max``) to rest, then
+    flies rest to rest under the UAV's bounds (4) over the set's largest
+    distance from p_m plus the braking distance (bang-coast-bang, or
+    bang-bang when ``v_max`` is not reached)."""
+    uav = scenario.uav
+    reach = [1.0 / math.sqrt(float(np.linalg.eigvalsh(law.P_c[:2, :2])[0])),
+             math.sqrt(uav.gamma_max / float(np.linalg.eigvalsh(law.P_e[:2, :2])[0]))]
+    v_g, a, v = scenario.ugv_v_max, uav.a_max, uav.v_max
+    distance = min(reach) + v_g**2 / (2.0 * a)
+    rest_to_rest = distance / v + v / a if distance >= v**2 / a else 2.0 * math.sqrt(distance / a)
+    return v_g / a + rest_to_rest
+
+
+def window_duration(scenario: Scenario, law: RecoveryLaw) -> float:
+    """The least duration [s] of every rendezvous window (20) in the UGV plan:
+    ``T_min``, or, when longer, the recovery flight's bound ``T_rec`` (17)
+    plus :func:`launch_flight_bound`.
+
+    The recovery (27) leaves its target at ``t_e = t_2 - T_rec``, and the
+    launch (29) must reach the target before then. A UAV launched when the
+    UGV enters the window (``t_1``, the UGV inside R_K, at most
+    ``launch_flight_bound`` from the target; within the launch's energy, as
+    ``gamma_max < E_max / 2`` provides) arrives by ``t_e`` when the window
+    lasts this long. A shorter ``T_min`` lets the plan reach a cluster so
+    early that no launch can (seen on generated scenarios whose ``T_min``
+    is shorter than ``T_rec``: the first cluster's launches infeasible)."""
+    return max(scenario.T_min, law.T_rec + launch_flight_bound(scenario, law))
 
 
 def ugv_guess(scenario: Scenario, layout: WindowLayout, law: RecoveryLaw | None = None) -> ptr.Guess:
@@ -216,6 +254,9 @@ def ugv_problem(
         raise ValueError(f"ugv_problem: obstacles must be 'keep_out' or 'sagitta', not {obstacles!r}")
     obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
+    if window_duration(scenario, law) > scenario.T_min:
+        # Every window (20) long enough for a launch and the recovery flight; the guess plans for it too.
+        scenario = dataclasses.replace(scenario, T_min=window_duration(scenario, law))
     N, L_wb = scenario.N, scenario.ugv_wheelbase
     if guess not in ("polyline", "driven"):
         raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")

@@ -4,6 +4,8 @@ independently at its nodes and, by dense SciPy integration, between them."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -13,10 +15,12 @@ from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.ugv import (
     UGV_SETTINGS,
+    launch_flight_bound,
     obstacle_margin,
     rendezvous_points,
     ugv_guess,
     ugv_problem,
+    window_duration,
     window_layout,
 )
 from ptr.propagate import propagate
@@ -178,3 +182,45 @@ def test_the_former_parts_can_be_switched_on_for_comparison(scenario, law) -> No
     assert np.all(g.U == 0.0)  # the polyline guess: zero inputs, not integrated
     default = ugv_problem(scenario, law, layout)
     assert default.nonconvex_constraints[0].name == "obstacles"  # one keep-out, per interval
+
+
+def test_launch_flight_bound_reaches_the_target_from_anywhere_in_R_K(scenario, law) -> None:
+    """The bound's flight, integrated step by step from the farthest position of
+    R_K(p_m, gamma_max) with the UGV's top speed pointing away from the target,
+    stops at the target within the bound, inside the UAV's bounds (4)."""
+    uav = scenario.uav
+    angles = np.linspace(0.0, 2.0 * np.pi, 3601)
+    far = 0.0
+    for phi in angles:  # the largest distance along each direction that both slices (16) admit
+        d = np.array([np.cos(phi), np.sin(phi)])
+        r_c = 1.0 / np.sqrt(d @ law.P_c[:2, :2] @ d)
+        r_e = np.sqrt(uav.gamma_max / (d @ law.P_e[:2, :2] @ d))
+        far = max(far, min(r_c, r_e))
+    dt = 1e-3
+    x, v, t = far, scenario.ugv_v_max, 0.0  # distance from the target, velocity away from it
+    while v > 0.0:  # brake
+        v, x, t = v - uav.a_max * dt, x + v * dt, t + dt
+    u, braking = 0.0, False  # speed towards the target: accelerate, cruise, brake in time to stop at it
+    while not (braking and u <= 0.0):
+        braking = braking or u**2 / (2.0 * uav.a_max) >= x
+        a = -uav.a_max if braking else (uav.a_max if u < uav.v_max else 0.0)
+        u = min(u + a * dt, uav.v_max)
+        x, t = x - max(u, 0.0) * dt, t + dt
+        assert t < 1e4
+    assert t <= launch_flight_bound(scenario, law) + 0.05
+    assert abs(x) < 1.0
+
+
+def test_windows_last_long_enough_for_a_launch_and_the_recovery(scenario, law) -> None:
+    """T_w = max(T_min, T_rec + launch bound): the scenario's T_min where it is
+    longer (the reference), the recovery plus a launch where it is not; the
+    guess of a short-T_min scenario already gives every window that long."""
+    assert window_duration(scenario, law) == scenario.T_min
+    short = dataclasses.replace(scenario, T_min=300.0)
+    T_w = window_duration(short, law)
+    assert T_w == pytest.approx(law.T_rec + launch_flight_bound(short, law))
+    assert T_w > 300.0
+    problem = ugv_problem(short, law, window_layout(short, law))
+    guess = problem.guess(problem.constant_values())
+    for k1, k2 in window_layout(short, law).windows:
+        assert float(np.sum(guess.s[k1:k2])) >= T_w - 1e-6
