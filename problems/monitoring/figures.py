@@ -34,9 +34,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from problems.monitoring.bicycle import solve_interval
 from problems.monitoring.outputs import write_figure
+from problems.monitoring.plan_reader import read_leg_motion, read_reachable_set, read_ugv, read_windows
 from problems.monitoring.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -56,11 +57,6 @@ Plan = Mapping[str, Any]
 
 
 # --------------------------------------------------------------------------- dynamics
-
-
-def bicycle_rhs(x: np.ndarray, u: np.ndarray, wheelbase: float) -> np.ndarray:
-    """Right-hand side of the kinematic bicycle (18), ``x = [px, py, theta, v]``, ``u = [a, delta]``."""
-    return np.array([x[3] * math.cos(x[2]), x[3] * math.sin(x[2]), x[3] * math.tan(u[1]) / wheelbase, u[0]])
 
 
 @dataclass(frozen=True)
@@ -113,26 +109,17 @@ def integrate_ugv(plan: Plan, wheelbase: float, max_dt: float = 2.0, min_samples
     the previous interval), with ``u(t) = u_k + (t - t_k) / h_k (u_k+1 - u_k)``,
     as the plan checker does. Samples are at most ``max_dt`` seconds apart.
     """
-    ugv = plan["ugv"]
-    t_nodes = np.asarray(ugv["t"], float)
-    x_nodes = np.asarray(ugv["x"], float).reshape(len(t_nodes), 4)
-    u_nodes = np.asarray(ugv["u"], float).reshape(len(t_nodes), 2)
+    ugv = read_ugv(plan)
+    t_nodes, x_nodes, u_nodes = ugv.t, ugv.X, ugv.U
     ts, xs, ks, ends, sols = [], [], [], [], []
     for k in range(len(t_nodes) - 1):
         t0, t1 = t_nodes[k], t_nodes[k + 1]
         h = t1 - t0
-        u0, u1 = u_nodes[k], u_nodes[k + 1]
-
-        def rhs(t: float, x: np.ndarray, t0: float = t0, h: float = h, u0: np.ndarray = u0,
-                u1: np.ndarray = u1) -> np.ndarray:
-            s = (t - t0) / h if h > 0 else 0.0
-            return bicycle_rhs(x, u0 + s * (u1 - u0), wheelbase)
-
         n = max(min_samples, math.ceil(h / max_dt) + 1)
         grid = np.linspace(t0, t1, n)
         if h > 0:
-            sol = solve_ivp(rhs, (t0, t1), x_nodes[k], t_eval=grid, dense_output=True, rtol=1e-9, atol=1e-6,
-                            max_step=max(h / 20, 1e-3))
+            sol = solve_interval(t_nodes, x_nodes, u_nodes, k, wheelbase, method="RK45", rtol=1e-9, atol=1e-6,
+                                 t_eval=grid, max_step=max(h / 20, 1e-3))
             X = sol.y.T
             sols.append(lambda time, s=sol: s.sol(time))
         else:
@@ -150,8 +137,7 @@ def _leg_arrays(leg: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray, 
     """``(t [M], x [M, 4], u [M, 2])`` of a launch/recovery leg (empty arrays for a missing or empty leg)."""
     if not leg or len(leg.get("t", ())) == 0:
         return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 2))
-    t = np.asarray(leg["t"], float)
-    return t, np.asarray(leg["x"], float).reshape(len(t), 4), np.asarray(leg["u"], float).reshape(len(t), 2)
+    return read_leg_motion(leg, "leg", min_times=1)
 
 
 def _from_step_start(t: np.ndarray, x: np.ndarray, u: np.ndarray, k: np.ndarray,
@@ -229,8 +215,8 @@ def rendezvous_boundary(p_m: np.ndarray, Pe_pp: np.ndarray, Pc_pp: np.ndarray, g
 
 def position_blocks(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     """``(Pe_pp, Pc_pp)``: the 2x2 position blocks of ``P_e`` (14) and ``P_c`` (12) of the plan."""
-    rs = plan["reachable_set"]
-    return np.asarray(rs["P_e"], float)[:2, :2], np.asarray(rs["P_c"], float)[:2, :2]
+    rs = read_reachable_set(plan)
+    return rs.P_e[:2, :2], rs.P_c[:2, :2]
 
 
 def target_gammas(scenario: Scenario, plan: Plan) -> dict[int, float]:
@@ -239,9 +225,9 @@ def target_gammas(scenario: Scenario, plan: Plan) -> dict[int, float]:
     for s in plan.get("sorties") or ():
         if "gamma" in s:
             gam[int(s["target"])] = float(s["gamma"])
-    for w in plan.get("windows") or ():
-        for j, g in zip(w.get("targets", ()), w.get("gamma", ()), strict=False):
-            gam[int(j)] = float(g)
+    if plan.get("windows") is not None:
+        for w in read_windows(plan):
+            gam.update(zip(w.targets, w.gamma, strict=True))
     return gam
 
 

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 import ptr
+from problems.monitoring.bicycle import integrate_interval
 from problems.monitoring.launch import LaunchPlan, LaunchPlanner
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.recovery import RecoveryPlan, RecoveryPlanner
@@ -122,24 +122,6 @@ class UgvPlan:
                 cache[k] = integrate_interval(self.t, self.X, self.U, int(k), self.wheelbase)
             out[sel] = cache[k](times[sel]).T
         return out
-
-
-def bicycle(x: np.ndarray, u: np.ndarray, wheelbase: float) -> np.ndarray:
-    """The kinematic bicycle (18)."""
-    return np.array([x[3] * np.cos(x[2]), x[3] * np.sin(x[2]), x[3] * np.tan(u[1]) / wheelbase, u[0]])
-
-
-def integrate_interval(t: np.ndarray, X: np.ndarray, U: np.ndarray, k: int, wheelbase: float):
-    """Dense solution of (18) over interval ``k`` from node ``k`` (DOP853)."""
-    t0, t1 = float(t[k]), float(t[k + 1])
-    span = max(t1 - t0, 1e-12)
-
-    def rhs(time: float, x: np.ndarray) -> np.ndarray:
-        tau = min(max((time - t0) / span, 0.0), 1.0)
-        return bicycle(x, (1 - tau) * U[k] + tau * U[k + 1], wheelbase)
-
-    sol = solve_ivp(rhs, (t0, t0 + span), X[k], method="DOP853", rtol=1e-10, atol=1e-8, dense_output=True)
-    return sol.sol
 
 
 def plan_ugv(

@@ -6,8 +6,8 @@
 Every run executes the whole plan file (``ptr-mission-plan/1``) once:
 
 * **UGV (step 5).** The kinematic bicycle (18) integrated over each interval
-  from its start node with the first-order-hold inputs (the checker's
-  :class:`~problems.monitoring.check.UgvTrajectory`, i.e. a UGV whose tracking
+  from its start node with the first-order-hold inputs
+  (:class:`~problems.monitoring.bicycle.UgvFlight`, i.e. a UGV whose tracking
   keeps it on its nodes). Its position at an instant is the left limit, where
   the integration of the interval ending there has taken it.
 * **Launch (step 8).** The UAV starts on the UGV (its position and velocity
@@ -93,13 +93,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from problems.monitoring.check import UgvTrajectory
+from problems.monitoring.bicycle import UgvFlight
 from problems.monitoring.inputs import InputError, read_inputs
 from problems.monitoring.outputs import write_figure
+from problems.monitoring.plan_reader import Leg, PlanReadError, UgvNodes, read_plan
 from problems.monitoring.scenario import Scenario
 
-FORMAT = "ptr-mission-plan/1"
-RTOL = ATOL = 1e-9  # solve_ivp (DOP853)
+RTOL = ATOL = 1e-9  # solve_ivp (DOP853), the UAV flights
+UGV_RTOL = UGV_ATOL = 1e-10  # the UGV's (18) (DOP853)
 RENDEZVOUS_SLACK = 1.0  # m, the position slack of V_c(x_a - (p_g(t_r), 0)) <= epsilon
 BOUND_REL = 1e-6  # V_c <= epsilon, |v| <= v_max, |a| <= a_max
 ARRIVAL_POSITION_TOL = 0.5  # m, the UAV on its target at t_b
@@ -406,15 +407,10 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
 
 
 @dataclass(frozen=True)
-class _Leg:
-    t: np.ndarray
-    X: np.ndarray
-    U: np.ndarray
-    energy: float
-
-
-@dataclass(frozen=True)
 class _SortiePlan:
+    """A sortie as the execution flies it: the plan's (:class:`~problems.monitoring.plan_reader.Sortie`),
+    with its target's position ``p_m`` and ``gamma_e``."""
+
     index: int
     uav: int
     target: int
@@ -424,119 +420,46 @@ class _SortiePlan:
     t_r: float
     p_m: np.ndarray
     gamma: float
-    launch: _Leg
-    recovery: _Leg
+    launch: Leg
+    recovery: Leg
 
 
 @dataclass(frozen=True)
 class _Plan:
     K: np.ndarray
     P_c: np.ndarray
-    ugv_t: np.ndarray
-    ugv_x: np.ndarray
-    ugv_u: np.ndarray
+    ugv: UgvNodes
     sorties: tuple[_SortiePlan, ...]
-
-
-def _get(obj: Any, key: str, path: str) -> Any:
-    if not isinstance(obj, dict):
-        raise SimulationInputError(f"{path or 'plan'}: must be an object, got {type(obj).__name__}")
-    if key not in obj:
-        raise SimulationInputError(f"{path + '.' if path else ''}{key}: required key is missing")
-    return obj[key]
-
-
-def _array(value: Any, key: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SimulationInputError(f"{key}: must be an array of numbers") from None
-    if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape, strict=True)):
-        want = " x ".join("M" if n is None else str(n) for n in shape)
-        got = " x ".join(str(m) for m in arr.shape) or "a scalar"
-        raise SimulationInputError(f"{key}: must be {want}, got {got}")
-    if arr.size == 0 or not np.all(np.isfinite(arr)):
-        raise SimulationInputError(f"{key}: must hold finite numbers (and not be empty)")
-    return arr
-
-
-def _number(value: Any, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SimulationInputError(f"{key}: must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _integer(value: Any, key: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise SimulationInputError(f"{key}: must be an integer, got {value!r}")
-    return value
-
-
-def _read_leg(s: dict, name: str, path: str) -> _Leg:
-    leg = _get(s, name, path)
-    p = f"{path}.{name}"
-    t = _array(_get(leg, "t", p), f"{p}.t", (None,))
-    if t.size < 2 or np.any(np.diff(t) <= 0):
-        raise SimulationInputError(f"{p}.t: must hold at least 2 strictly increasing times")
-    return _Leg(t, _array(_get(leg, "x", p), f"{p}.x", (t.size, 4)), _array(_get(leg, "u", p), f"{p}.u", (t.size, 2)),
-                _number(_get(leg, "energy", p), f"{p}.energy"))
 
 
 def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
     """What the execution needs from ``plan``; ``SimulationInputError`` names the first unusable key."""
-    if not isinstance(plan, dict):
-        raise SimulationInputError(f"plan: must be a JSON object, got {type(plan).__name__}")
-    if plan.get("format") != FORMAT:
-        raise SimulationInputError(f"format = {plan.get('format')!r}: must be {FORMAT!r}")
-    if plan.get("scenario") != scenario.name:
-        raise SimulationInputError(f"scenario = {plan.get('scenario')!r}: the scenario given is {scenario.name!r}")
-    rs = _get(plan, "reachable_set", "")
-    K = _array(_get(rs, "K", "reachable_set"), "reachable_set.K", (2, 4))
-    P_c = _array(_get(rs, "P_c", "reachable_set"), "reachable_set.P_c", (4, 4))
-    ugv = _get(plan, "ugv", "")
-    t = _array(_get(ugv, "t", "ugv"), "ugv.t", (None,))
-    if t.size < 2 or np.any(np.diff(t) <= 0):
-        raise SimulationInputError("ugv.t: must hold at least 2 strictly increasing node times")
-    X = _array(_get(ugv, "x", "ugv"), "ugv.x", (t.size, 4))
-    U = _array(_get(ugv, "u", "ugv"), "ugv.u", (t.size, 2))
-
-    gamma: dict[int, float] = {}
-    windows = _get(plan, "windows", "")
-    if not isinstance(windows, list):
-        raise SimulationInputError("windows: must be a list")
-    for i, w in enumerate(windows):
-        path = f"windows[{i}]"
-        targets, gammas = _get(w, "targets", path), _get(w, "gamma", path)
-        if not isinstance(targets, list) or not isinstance(gammas, list) or len(targets) != len(gammas):
-            raise SimulationInputError(f"{path}: targets and gamma must be lists of the same length")
-        for m, (j, g) in enumerate(zip(targets, gammas, strict=True)):
-            gamma[_integer(j, f"{path}.targets[{m}]")] = _number(g, f"{path}.gamma[{m}]")
-
+    try:
+        data = read_plan(plan, scenario.name)
+    except PlanReadError as err:
+        raise SimulationInputError(str(err)) from None
+    t = data.ugv.t
+    gamma = data.gammas()
     position = {j: c.targets[c.target_ids.index(j)] for c in scenario.clusters for j in c.target_ids}
-    raw = _get(plan, "sorties", "")
-    if not isinstance(raw, list):
-        raise SimulationInputError("sorties: must be a list")
     sorties = []
-    for i, s in enumerate(raw):
-        path = f"sorties[{i}]"
-        j = _integer(_get(s, "target", path), f"{path}.target")
-        uav = _integer(_get(s, "uav", path), f"{path}.uav")
+    for s in data.sorties:
+        path, j = f"sorties[{s.index}]", s.target
         if j not in position:
             raise SimulationInputError(f"{path}.target = {j}: not a target of the scenario")
         if j not in gamma:
             raise SimulationInputError(f"{path}.target = {j}: no window gives its gamma")
-        times = [_number(_get(s, k, path), f"{path}.{k}") for k in ("t_l", "t_b", "t_e", "t_r")]
+        times = list(s.times)
         if any(a > b + TIME_TOL for a, b in itertools.pairwise(times)):
             raise SimulationInputError(f"{path}: cannot be executed, t_l <= t_b <= t_e <= t_r fails: {times}")
-        launch, recovery = _read_leg(s, "launch", path), _read_leg(s, "recovery", path)
-        for name, leg, a, b in (("launch", launch, times[0], times[1]), ("recovery", recovery, times[2], times[3])):
+        for name, leg, a, b in (("launch", s.launch, s.t_l, s.t_b), ("recovery", s.recovery, s.t_e, s.t_r)):
             if abs(leg.t[0] - a) > TIME_TOL or abs(leg.t[-1] - b) > TIME_TOL:
                 raise SimulationInputError(f"{path}.{name}: spans [{leg.t[0]}, {leg.t[-1]}] s, not {[a, b]}")
-        if times[0] < t[0] - TIME_TOL or times[3] > t[-1] + TIME_TOL:
-            raise SimulationInputError(f"{path}: [t_l, t_r] = [{times[0]}, {times[3]}] s outside the UGV's plan")
-        sorties.append(_SortiePlan(i, uav, j, *times, p_m=np.asarray(position[j], float), gamma=gamma[j],
-                                   launch=launch, recovery=recovery))
-    return _Plan(K=K, P_c=(P_c + P_c.T) / 2, ugv_t=t, ugv_x=X, ugv_u=U, sorties=tuple(sorties))
+        if s.t_l < t[0] - TIME_TOL or s.t_r > t[-1] + TIME_TOL:
+            raise SimulationInputError(f"{path}: [t_l, t_r] = [{s.t_l}, {s.t_r}] s outside the UGV's plan")
+        sorties.append(_SortiePlan(s.index, s.uav, j, *times, p_m=np.asarray(position[j], float), gamma=gamma[j],
+                                   launch=s.launch, recovery=s.recovery))
+    P_c = data.reachable_set.P_c
+    return _Plan(K=data.reachable_set.K, P_c=(P_c + P_c.T) / 2, ugv=data.ugv, sorties=tuple(sorties))
 
 
 # --------------------------------------------------------------------------------------------------- flight
@@ -607,7 +530,7 @@ class _Flyer:
             return np.array([ax * self.a_max / n, ay * self.a_max / n])
         return np.array([ax, ay])
 
-    def track_leg(self, leg: _Leg, x0: np.ndarray, shift: float = 0.0) -> _Track:
+    def track_leg(self, leg: Leg, x0: np.ndarray, shift: float = 0.0) -> _Track:
         """Track ``leg`` (its time points moved by ``shift``) from ``x0``: PD on the exact
         first-order-hold reference, saturated at ``a_max``, one integration per interval."""
         y = np.concatenate([x0, [0.0]])
@@ -718,14 +641,8 @@ class _Prepared:
     p_r: np.ndarray
 
 
-def _ugv_position(traj: UgvTrajectory, t: float) -> np.ndarray:
-    """Where the UGV's integration has taken it at ``t`` (left limit at node times)."""
-    k = int(np.clip(np.searchsorted(traj.t, t, side="left") - 1, 0, traj.t.size - 2))
-    return np.asarray(traj.solutions[k].sol(t), float)
-
-
-def _prepare(s: _SortiePlan, traj: UgvTrajectory, flyer: _Flyer) -> _Prepared:
-    g = _ugv_position(traj, s.t_l)
+def _prepare(s: _SortiePlan, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
+    g = traj.state_before(s.t_l)
     x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
     launch = flyer.track_leg(s.launch, x0)
     if s.t_e > s.t_b + TIME_TOL:
@@ -734,7 +651,7 @@ def _prepare(s: _SortiePlan, traj: UgvTrajectory, flyer: _Flyer) -> _Prepared:
         station = _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1))
         sol = None
     planned_return = flyer.track_leg(s.recovery, station.X[-1])
-    return _Prepared(s, launch, station, sol, planned_return, p_r=_ugv_position(traj, s.t_r)[:2])
+    return _Prepared(s, launch, station, sol, planned_return, p_r=traj.state_before(s.t_r)[:2])
 
 
 def _station_state(prep: _Prepared, t: float) -> np.ndarray:
@@ -887,7 +804,7 @@ def simulate_plan(
     model = model if model is not None else MonitoringModel()
     execution = execution if execution is not None else Execution()
     data = _read_plan(scenario, plan)
-    traj = UgvTrajectory(data.ugv_t, data.ugv_x, data.ugv_u, scenario.ugv_wheelbase)
+    traj = UgvFlight(data.ugv.t, data.ugv.X, data.ugv.U, scenario.ugv_wheelbase, rtol=UGV_RTOL, atol=UGV_ATOL)
     if traj.failed:
         k, message = next(iter(traj.failed.items()))
         raise SimulationInputError(f"ugv: (18) cannot be integrated over interval {k}: {message}")

@@ -173,14 +173,14 @@ def test_a_nan_rendezvous_point_fails_the_recovery_check(scenario: Scenario, pla
     written ``vc > epsilon`` it passed (a NaN compares False)."""
     import problems.monitoring.simulate as simulate
 
-    class NanAtRendezvous(simulate.UgvTrajectory):
+    class NanAtRendezvous(simulate.UgvFlight):
         def __init__(self, *args, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             interval = self.solutions[K2 - 1]  # the one ending at t_r = t[K2]
             real = interval.sol
             interval.sol = lambda t: np.full(4, np.nan) if t == self.t[K2] else real(t)
 
-    monkeypatch.setattr(simulate, "UgvTrajectory", NanAtRendezvous)
+    monkeypatch.setattr(simulate, "UgvFlight", NanAtRendezvous)
     report = simulate_plan(scenario, plan, runs=2, seed=1, model=LOW)  # everybody flies the planned leg at t_e
     assert report.counts() == {"launch": 0, "recovery": 2 * 2, "energy": 0, "envelope": 0}, format_simulation(report)
     assert all(np.isnan(o.V_c) and o.arrival is None for o in report.outcomes)
