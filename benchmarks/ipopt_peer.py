@@ -245,10 +245,10 @@ def launch_spec() -> Spec:
     constants = {"track_t": track[0], "track_p": track[1], "track_v": track[2], "p_m": p_m,
                  "t_lo": np.array(t_lo), "t_hi": np.array(t_hi), "energy_budget": np.array(budget)}
     s_lo, s_hi = pb.s_bounds
-    f = lm._launch_flight(uav, N, constants, 1.0, 0.0, (N * s_lo, N * s_hi), (t_lo, t_hi), planner.flights)
+    f = lm.launch_flight(uav, N, constants, 1.0, 0.0, (N * s_lo, N * s_hi), (t_lo, t_hi), planner.flights)
     w = lm.curvature_weight(f.slope, float(f.E[-1]), budget, 1.0, 0.0)
     constants["curvature_inv"] = np.array(1.0 / (w * f.T / N))
-    guess = lm._as_guess(f)
+    guess = lm.as_guess(f)
     Lr = uav.v_max / uav.alpha
     cost_scale = uav.T_rec
 
@@ -288,7 +288,7 @@ def launch_spec() -> Spec:
         traj = UavTrajectory(t=Z.p[0] + np.concatenate([[0.0], np.cumsum(Z.s)]), X=Z.X[:, :4] + np.r_[p_m, 0, 0],
                              U=Z.U, E=Z.X[:, 4])
         v = lm.launch_violations(uav, traj, track, p_m, t_lo, t_hi, budget)
-        return {k: float(x) for k, x in v.items()}
+        return {k: float(x) for k, x in v.as_dict().items()}
 
     return Spec("UAV launch (29), case study, UGV at 10 m/s", pb, lm.LAUNCH_SETTINGS, _uav_f(uav),
                 lambda V: (V.p[0] + V.tf) / cost_scale, lambda Z: (float(Z.p[0]) + Z.tf) / cost_scale,

@@ -255,14 +255,14 @@ def test_violations_name_what_a_trajectory_misses(uav, planner) -> None:
     plan = planner.plan(P_M, TRACK_T, TRACK_P, TRACK_V, t_lo, t_hi, gamma)
     track = (TRACK_T, TRACK_P, TRACK_V)
     ok = launch_violations(uav, plan.trajectory, track, P_M, t_lo, t_hi, budget)
-    assert ok["start_position"] <= 1e-2 and ok["end_position"] <= 1e-3 and ok["energy"] <= 1e-6
+    assert ok.start_position <= 1e-2 and ok.end_position <= 1e-3 and ok.energy <= 1e-6
     X = plan.trajectory.X.copy()
     X[0, 1] += 1.0
     U = 2.0 * plan.trajectory.U
     bad = launch_violations(uav, UavTrajectory(t=plan.trajectory.t + 1000.0, X=X, U=U, E=plan.trajectory.E),
                             track, P_M, t_lo, t_hi, budget)
-    assert bad["start_position"] >= 1.0 - 1e-6
-    assert bad["t_hi"] > 0 and bad["acceleration"] > 0 and bad["energy"] > 0
+    assert bad.start_position >= 1.0 - 1e-6
+    assert bad.t_hi > 0 and bad.acceleration > 0 and bad.energy > 0
 
 
 def test_no_feasible_launch_raises_with_the_numbers(uav, failing_planner) -> None:
