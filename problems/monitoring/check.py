@@ -166,16 +166,42 @@ A_UAV = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.
 B_UAV = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 C_V = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 
-ITEMS = (
-    "format",
-    "ugv.mesh", "ugv.dynamics", "ugv.start_final", "ugv.node_bounds", "ugv.node_obstacles",
-    "ugv.path_obstacles", "ugv.path_speed",
-    "windows.structure", "windows.duration", "windows.gamma", "windows.nodes", "windows.path",
-    "reachable_set",
-    "sorties.coverage", "sorties.timing", "sorties.overlap", "sorties.launch", "sorties.recovery",
-    "sorties.dynamics", "sorties.envelope", "sorties.energy",
-    "guarantee",
+# What an item needs, besides the scenario: the plan's sections it reads, and what other checks
+# establish about them.
+RS, UGV, WINDOWS, SORTIES = "reachable_set", "ugv", "windows", "sorties"
+NODE_TIMES = "increasing UGV node times"  # the UGV's integration between nodes exists
+PC_DEFINITE = "a positive definite P_c"
+HURWITZ = "a Hurwitz A + B K"
+
+
+@dataclass(frozen=True)
+class Item:
+    """One item of the checks (module docstring): its ``name`` and what it ``needs``; when any of those is
+    missing (a malformed section, a failed prerequisite) the item skips itself (:meth:`CheckReport.lacks`)."""
+
+    name: str
+    needs: frozenset[str] = frozenset()
+
+
+def _item(name: str, *needs: str) -> Item:
+    return Item(name, frozenset(needs))
+
+
+#: Every item, in the report's order.
+CHECK_ITEMS = (
+    _item("format"),
+    _item("ugv.mesh", UGV), _item("ugv.dynamics", UGV, NODE_TIMES), _item("ugv.start_final", UGV),
+    _item("ugv.node_bounds", UGV), _item("ugv.node_obstacles", UGV), _item("ugv.path_obstacles", UGV, NODE_TIMES),
+    _item("ugv.path_speed", UGV, NODE_TIMES),
+    _item("windows.structure", WINDOWS), _item("windows.duration", WINDOWS), _item("windows.gamma", WINDOWS),
+    _item("windows.nodes", RS, UGV, WINDOWS), _item("windows.path", RS, UGV, WINDOWS, NODE_TIMES),
+    _item("reachable_set", RS),
+    _item("sorties.coverage", SORTIES), _item("sorties.timing", SORTIES), _item("sorties.overlap", SORTIES),
+    _item("sorties.launch", UGV, SORTIES, NODE_TIMES), _item("sorties.recovery", UGV, SORTIES, NODE_TIMES),
+    _item("sorties.dynamics", SORTIES), _item("sorties.envelope", SORTIES), _item("sorties.energy", SORTIES),
+    _item("guarantee", RS, UGV, WINDOWS, PC_DEFINITE, HURWITZ),
 )
+ITEMS = tuple(i.name for i in CHECK_ITEMS)
 
 
 # --------------------------------------------------------------------------------------------------- report
@@ -211,6 +237,7 @@ class CheckReport:
     skipped: dict[str, str] = field(default_factory=dict)
     scenario: str = ""
     status: str | None = None
+    missing: set[str] = field(default_factory=set, repr=False)  # needs (see Item) found missing
 
     @property
     def ok(self) -> bool:
@@ -231,6 +258,17 @@ class CheckReport:
     def skip(self, items: Sequence[str], reason: str) -> None:
         for item in items:
             self.skipped.setdefault(item, reason)
+
+    def lacks(self, need: str, reason: str) -> None:
+        """``need`` is missing: every item that needs it is skipped, with ``reason`` (the item named like
+        the need first, then in the report's order)."""
+        self.missing.add(need)
+        dependents = sorted((i for i in CHECK_ITEMS if need in i.needs), key=lambda i: i.name != need)
+        self.skip([i.name for i in dependents], reason)
+
+    def ready(self, item: str) -> bool:
+        """Whether nothing that ``item`` needs is missing."""
+        return not next(i for i in CHECK_ITEMS if i.name == item).needs & self.missing
 
 
 def format_report(report: CheckReport) -> str:
@@ -741,8 +779,7 @@ def _check_ugv(ugv: _UgvPlan, scenario: Scenario, samples: int, report: CheckRep
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0))
         report.fail("ugv.mesh", f"nodes {k}-{k + 1}", f"node times not increasing: {t[k]:.6f} s then {t[k + 1]:.6f} s")
-        report.skip(["ugv.dynamics", "ugv.path_obstacles", "ugv.path_speed", "windows.path", "sorties.launch",
-                     "sorties.recovery"], "the UGV node times do not increase")
+        report.lacks(NODE_TIMES, "the UGV node times do not increase")
         traj = None
     else:
         traj = UgvTrajectory(t, X, U, scenario.ugv_wheelbase)
@@ -960,18 +997,26 @@ def _check_windows(
     return usable
 
 
-def _check_sorties(
-    sorties: list[_Sortie],
-    unreadable: set[int],
-    ugv: _UgvPlan | None,
-    traj: UgvTrajectory | None,
-    windows: dict[int, _Window] | None,
-    rs: _ReachableSet | None,
-    rs_usable: bool,
-    scenario: Scenario,
-    report: CheckReport,
-) -> None:
+@dataclass(frozen=True)
+class _SortieContext:
+    """What the sortie checks read besides the sorties: the scenario, the report they write, the targets of
+    unreadable sorties (already a ``format`` violation, not "no sortie"), and the plan's other parts as this
+    checker read them (None: malformed): the UGV nodes and their integration, the usable windows by
+    cluster, the reachable set and whether its ``P_c`` is positive definite."""
+
+    scenario: Scenario
+    report: CheckReport
+    unreadable: set[int]
+    ugv: _UgvPlan | None
+    traj: UgvTrajectory | None
+    windows: dict[int, _Window] | None
+    rs: _ReachableSet | None
+    rs_usable: bool
+
+
+def _check_sorties(sorties: list[_Sortie], ctx: _SortieContext) -> None:
     """Problem 1's timing and UAV conditions, (3)-(5), (27)-(29)."""
+    scenario, report, unreadable, ugv, windows = ctx.scenario, ctx.report, ctx.unreadable, ctx.ugv, ctx.windows
     uav = scenario.uav
     all_targets = [j for c in scenario.clusters for j in c.target_ids]
     cluster_of = {j: c.index for c in scenario.clusters for j in c.target_ids}
@@ -1023,7 +1068,7 @@ def _check_sorties(
         if window is not None and s.target in window.targets:
             gamma = window.gamma[window.targets.index(s.target)]
         ok_times = _check_sortie_timing(s, name, window, T_f, scenario, report)
-        _check_leg_ends(s, name, p_m, traj, rs, rs_usable, ok_times, scenario, report)
+        _check_leg_ends(s, name, p_m, ok_times, ctx)
         for leg_name, leg in (("launch", s.launch), ("recovery", s.recovery)):
             _check_leg_flight(leg, f"{name} {leg_name}", scenario, report)
         # Budgets.
@@ -1097,18 +1142,9 @@ def _offsets(dp: float, p_tol: float, dv: float, v_tol: float) -> str:
     return ", ".join(parts)
 
 
-def _check_leg_ends(
-    s: _Sortie,
-    name: str,
-    p_m: np.ndarray,
-    traj: UgvTrajectory | None,
-    rs: _ReachableSet | None,
-    rs_usable: bool,
-    times_ok: bool,
-    scenario: Scenario,
-    report: CheckReport,
-) -> None:
+def _check_leg_ends(s: _Sortie, name: str, p_m: np.ndarray, times_ok: bool, ctx: _SortieContext) -> None:
     """Launch (29c), (29d); recovery (27c)/(28d) and (28e)."""
+    traj, rs, report = ctx.traj, ctx.rs, ctx.report
     for item, leg_name, x in (("sorties.launch", "launch ends", s.launch.X[-1]),
                               ("sorties.recovery", "recovery starts", s.recovery.X[0])):
         report.count(item)
@@ -1142,8 +1178,8 @@ def _check_leg_ends(
     dx = s.recovery.X[-1] - np.concatenate([g[:2], [0.0, 0.0]])
     P_c = (rs.P_c + rs.P_c.T) / 2
     vc_exact = float(dx @ P_c @ dx)
-    vc = _least_vc_in_disk(P_c, dx, RENDEZVOUS_SLACK) if rs_usable else vc_exact
-    eps = scenario.uav.epsilon
+    vc = _least_vc_in_disk(P_c, dx, RENDEZVOUS_SLACK) if ctx.rs_usable else vc_exact
+    eps = ctx.scenario.uav.epsilon
     if _rel_exceeds(vc, eps, BOUND_REL):
         report.fail(
             "sorties.recovery", name,
@@ -1250,10 +1286,6 @@ def _check_guarantee(
 # --------------------------------------------------------------------------------------------------- entry points
 
 
-_UGV_ITEMS = ("ugv.mesh", "ugv.dynamics", "ugv.start_final", "ugv.node_bounds", "ugv.node_obstacles",
-              "ugv.path_obstacles", "ugv.path_speed")
-
-
 def check_plan(scenario: Scenario, plan: Any, *, samples_per_interval: int = 200) -> CheckReport:
     """Check ``plan`` (a parsed ``plan.json``) against ``scenario``: every item of
     the spec's list (see the module docstring). Never raises on a malformed
@@ -1273,20 +1305,17 @@ def check_plan(scenario: Scenario, plan: Any, *, samples_per_interval: int = 200
         return report
     _check_header(plan, scenario, report)
 
-    def read(reader: Callable[[dict], Any], items: Sequence[str]) -> Any:
+    def read(reader: Callable[[dict], Any], section: str) -> Any:
         try:
             return reader(plan)
         except _MalformedError as err:
             report.fail("format", err.key, err.message)
-            report.skip(items, f"needs {err.key}, which is malformed")
+            report.lacks(section, f"needs {err.key}, which is malformed")
             return None
 
-    rs: _ReachableSet | None = read(_read_reachable_set, ["reachable_set", "windows.nodes", "windows.path",
-                                                           "guarantee"])
-    ugv: _UgvPlan | None = read(_read_ugv, [*_UGV_ITEMS, "windows.nodes", "windows.path", "sorties.launch",
-                                            "sorties.recovery", "guarantee"])
-    windows: list[_Window] | None = read(_read_windows, ["windows.structure", "windows.duration", "windows.gamma",
-                                                         "windows.nodes", "windows.path", "guarantee"])
+    rs: _ReachableSet | None = read(_read_reachable_set, RS)
+    ugv: _UgvPlan | None = read(_read_ugv, UGV)
+    windows: list[_Window] | None = read(_read_windows, WINDOWS)
     sorties: list[_Sortie] | None = None
     unreadable: set[int] = set()  # targets of malformed sorties: already a format violation, not "no sortie"
     raw = plan.get("sorties")
@@ -1305,15 +1334,15 @@ def check_plan(scenario: Scenario, plan: Any, *, samples_per_interval: int = 200
                 if isinstance(s, dict) and isinstance(s.get("target"), int):
                     unreadable.add(s["target"])
     if sorties is None:
-        report.skip([i for i in ITEMS if i.startswith("sorties.")], "needs sorties, which is malformed")
+        report.lacks(SORTIES, "needs sorties, which is malformed")
 
-    rs_usable = hurwitz = False
+    rs_usable = False
     if rs is not None:
         rs_usable, hurwitz = _check_reachable_set(rs, scenario, report)
         if not rs_usable:
-            report.skip(["guarantee"], "P_c is not positive definite")
+            report.lacks(PC_DEFINITE, "P_c is not positive definite")
         elif not hurwitz:
-            report.skip(["guarantee"], "A + B K is not Hurwitz: the linear law (27) diverges")
+            report.lacks(HURWITZ, "A + B K is not Hurwitz: the linear law (27) diverges")
 
     traj = None
     if ugv is not None:
@@ -1327,8 +1356,9 @@ def check_plan(scenario: Scenario, plan: Any, *, samples_per_interval: int = 200
     if windows is not None:
         usable_windows = _check_windows(windows, ugv, traj, rs, scenario, samples_per_interval, report)
     if sorties is not None:
-        _check_sorties(sorties, unreadable, ugv, traj, usable_windows, rs, rs_usable, scenario, report)
-    if rs_usable and hurwitz and ugv is not None and usable_windows is not None:
+        _check_sorties(sorties, _SortieContext(scenario, report, unreadable, ugv, traj, usable_windows, rs,
+                                               rs_usable))
+    if report.ready("guarantee"):
         _check_guarantee(usable_windows, ugv, rs, scenario, report)
     return report
 

@@ -466,6 +466,43 @@ def test_a_malformed_section_skips_only_what_needs_it(plan: dict, scenario: Scen
     assert [v.item for v in report.violations] == ["format"]
 
 
+_UGV = ["ugv.mesh", "ugv.dynamics", "ugv.start_final", "ugv.node_bounds", "ugv.node_obstacles", "ugv.path_obstacles",
+        "ugv.path_speed"]
+_NEEDS_SECTION = {
+    "reachable_set": ["reachable_set", "windows.nodes", "windows.path", "guarantee"],
+    "ugv": [*_UGV, "windows.nodes", "windows.path", "sorties.launch", "sorties.recovery", "guarantee"],
+    "windows": ["windows.structure", "windows.duration", "windows.gamma", "windows.nodes", "windows.path",
+                "guarantee"],
+    "sorties": ["sorties.coverage", "sorties.timing", "sorties.overlap", "sorties.launch", "sorties.recovery",
+                "sorties.dynamics", "sorties.envelope", "sorties.energy"],
+}
+
+
+@pytest.mark.parametrize("section", list(_NEEDS_SECTION))
+def test_the_items_that_need_a_malformed_section_skip_themselves_and_the_others_run(
+    section: str, plan: dict, scenario: Scenario
+) -> None:
+    broken = copy.deepcopy(plan)
+    del broken[section]
+    report = check_plan(scenario, broken)
+    because = {item for item, reason in report.skipped.items() if reason == f"needs {section}, which is malformed"}
+    assert because == set(_NEEDS_SECTION[section]), report.skipped
+    ran = {item for item, n in report.checks.items() if n}
+    assert set(ITEMS) - set(_NEEDS_SECTION[section]) <= ran, format_report(report)  # (some of those run in part)
+
+
+def test_node_times_that_do_not_increase_skip_what_integrates_the_ugv(plan: dict, scenario: Scenario) -> None:
+    """The UGV's integration between nodes is a prerequisite, not a section: the checks that use it skip
+    themselves, the node checks and the guarantee (from the nodes) still run."""
+    broken = copy.deepcopy(plan)
+    broken["ugv"]["t"][2] = broken["ugv"]["t"][1]
+    report = check_plan(scenario, broken)
+    because = {item for item, reason in report.skipped.items() if reason == "the UGV node times do not increase"}
+    assert because == {"ugv.dynamics", "ugv.path_obstacles", "ugv.path_speed", "windows.path", "sorties.launch",
+                       "sorties.recovery"}
+    assert report.checks["ugv.node_bounds"] > 0 and report.checks["guarantee"] > 0 and report.checks["windows.nodes"]
+
+
 # --------------------------------------------------------------------------------------------------- the pieces
 
 
