@@ -37,7 +37,7 @@ import numpy as np
 
 from problems.monitoring.bicycle import solve_interval
 from problems.monitoring.outputs import write_figure
-from problems.monitoring.plan_reader import read_leg_motion, read_reachable_set, read_ugv, read_windows
+from problems.monitoring.plan_reader import Leg, read_leg_motion, read_reachable_set, read_ugv, read_windows
 from problems.monitoring.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -54,6 +54,9 @@ _INSTANT_MARKERS = {"t_l": "^", "t_b": "s", "t_e": "D", "t_r": "v", "t1": "<", "
 _INSTANT_TEX = {"t_l": "t^l", "t_b": "t^b", "t_e": "t^e", "t_r": "t^r", "t1": "t_1", "t2": "t_2"}
 
 Plan = Mapping[str, Any]
+#: A launch or recovery leg: read (:class:`~problems.monitoring.plan_reader.Leg`), as the plan dictionary holds it,
+#: or missing.
+LegLike = Leg | Mapping[str, Any] | None
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -133,8 +136,11 @@ def integrate_ugv(plan: Plan, wheelbase: float, max_dt: float = 2.0, min_samples
                    np.array(ends).reshape(-1, 4), tuple(sols))
 
 
-def _leg_arrays(leg: Mapping[str, Any] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(t [M], x [M, 4], u [M, 2])`` of a launch/recovery leg (empty arrays for a missing or empty leg)."""
+def _leg_arrays(leg: LegLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t [M], x [M, 4], u [M, 2])`` of a launch/recovery leg, read or as in the plan dictionary (empty
+    arrays for a missing or empty leg)."""
+    if isinstance(leg, Leg):
+        return leg.t, leg.X, leg.U
     if not leg or len(leg.get("t", ())) == 0:
         return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 2))
     return read_leg_motion(leg, "leg", min_times=1)
@@ -152,7 +158,7 @@ def _from_step_start(t: np.ndarray, x: np.ndarray, u: np.ndarray, k: np.ndarray,
     return np.hstack([p, v]), u[k] + jerk * tau
 
 
-def uav_leg_states(leg: Mapping[str, Any], times: np.ndarray | Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def uav_leg_states(leg: LegLike, times: np.ndarray | Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """States ``x [K, 4]`` and accelerations ``a [K, 2]`` of a leg of the double integrator (3) at ``times``.
 
     Each time is evaluated exactly from the start point of the step that
@@ -173,7 +179,7 @@ def uav_leg_states(leg: Mapping[str, Any], times: np.ndarray | Sequence[float]) 
     return states, accel
 
 
-def integrate_uav_leg(leg: Mapping[str, Any] | None, substeps: int = 12) -> tuple[np.ndarray, np.ndarray]:
+def integrate_uav_leg(leg: LegLike, substeps: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """Dense samples ``(t [M], x [M, 4])`` of a launch/recovery leg of the double integrator (3).
 
     Between its time points the acceleration is first-order hold, so position is

@@ -34,12 +34,13 @@ plan only keeps ``gamma_e`` for the return and ``monitor_reserve`` for it).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from problems.monitoring.figures import UgvPath, integrate_ugv, target_gammas, uav_leg_states
+from problems.monitoring.plan_reader import Sortie, Window, read_sorties, read_windows
 from problems.monitoring.scenario import Scenario
 
 #: The phases of a UAV, in the order of a sortie.
@@ -47,21 +48,13 @@ PHASES = ("on_ugv", "launch", "monitoring", "recovery")
 
 
 @dataclass(frozen=True)
-class SortieTimes:
-    """One sortie of the plan: who flies it, where to, its instants (20), (27)-(29) and its legs."""
+class SortieTimes(Sortie):
+    """One sortie of the plan, as read (:class:`~problems.monitoring.plan_reader.Sortie`: who flies it,
+    where to, its instants (20), (27)-(29), its legs), with its target's position ``p_m`` and ``gamma_e``,
+    the return budget (15)."""
 
-    index: int  # position in plan["sorties"]
-    uav: int
-    target: int
-    cluster: int
-    t_l: float
-    t_b: float
-    t_e: float
-    t_r: float
     p_m: np.ndarray
-    gamma: float  # gamma_e of the target: the return budget (15)
-    launch: Mapping[str, Any]
-    recovery: Mapping[str, Any]
+    gamma: float
 
     @property
     def monitoring(self) -> float:
@@ -95,14 +88,13 @@ class Timeline:
         self.T_f = float(self.ugv.t_nodes[-1])
         self.uav_count = int(scenario.uav_count)
         gammas = target_gammas(scenario, plan)
+        self.windows: tuple[Window, ...] = read_windows(plan) if plan.get("windows") is not None else ()
         self.sorties: list[SortieTimes] = []
-        for i, s in enumerate(plan.get("sorties") or ()):
-            j = int(s["target"])
+        for s in read_sorties(plan) if plan.get("sorties") else ():
+            j = s.target
             self.sorties.append(SortieTimes(
-                index=i, uav=int(s["uav"]), target=j, cluster=int(s["cluster"]),
-                t_l=float(s["t_l"]), t_b=float(s["t_b"]), t_e=float(s["t_e"]), t_r=float(s["t_r"]),
+                **{f.name: getattr(s, f.name) for f in fields(Sortie)},
                 p_m=np.asarray(scenario.targets[j], float), gamma=float(gammas.get(j, scenario.uav.gamma_max)),
-                launch=s["launch"], recovery=s["recovery"],
             ))
         self._by_uav = {i: sorted((s for s in self.sorties if s.uav == i), key=lambda s: s.t_l)
                         for i in range(self.uav_count)}
@@ -152,9 +144,7 @@ class Timeline:
         c1, c2 = float(self.scenario.uav.c1), float(self.scenario.uav.c2)
         ts, es, spent = [], [], 0.0
         for leg in (sortie.launch, sortie.recovery):
-            t = np.asarray(leg.get("t") or (), float)
-            if t.size < 2:
-                continue
+            t = leg.t
             frac = np.linspace(0.0, 1.0, substeps + 1)[:-1]
             grid = np.append((t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel(), t[-1])
             x, a = uav_leg_states(leg, grid)
@@ -163,8 +153,6 @@ class Timeline:
             ts.append(grid)
             es.append(spent + cum)
             spent += float(cum[-1])
-        if not ts:
-            return np.array([sortie.t_l, sortie.t_r]), np.zeros(2)
         return np.concatenate(ts), np.concatenate(es)
 
 

@@ -55,6 +55,7 @@ from problems.monitoring.figures import (
     target_gammas,
 )
 from problems.monitoring.outputs import write_atomically
+from problems.monitoring.plan_reader import Leg
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.timeline import Timeline
 from problems.monitoring.violation_places import Place, locate
@@ -156,10 +157,8 @@ def ugv_knots(timeline: Timeline, tol: float = DISPLAY_TOL) -> dict[str, np.ndar
     return dict(zip(("t", "x", "y", "vx", "vy", "theta"), k.T, strict=True))
 
 
-def _leg(leg: Mapping[str, Any]) -> dict[str, list]:
-    t = np.asarray(leg["t"], float)
-    x = np.asarray(leg["x"], float).reshape(len(t), 4)
-    u = np.asarray(leg["u"], float).reshape(len(t), 2)
+def _leg(leg: Leg) -> dict[str, list]:
+    t, x, u = leg.t, leg.X, leg.U
     return {"t": _r(t, 4), "x": _r(x[:, 0], 3), "y": _r(x[:, 1], 3), "vx": _r(x[:, 2], 5), "vy": _r(x[:, 3], 5),
             "ax": _r(u[:, 0], 6), "ay": _r(u[:, 1], 6)}
 
@@ -350,7 +349,7 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
                          line_color="#333", line_dash="dotted", line_width=2)
         items.append(("gap: interval end to next node", [r]))
 
-    window_nodes = {k for w in plan.get("windows") or () for k in range(int(w["k1"]), int(w["k2"]) + 1)}
+    window_nodes = {k for w in timeline.windows for k in range(w.k1, w.k2 + 1)}
     node_src = ColumnDataSource({
         "x": u.x_nodes[:, 0], "y": u.x_nodes[:, 1], "k": list(range(len(u.t_nodes))), "t": u.t_nodes,
         "v": u.x_nodes[:, 3], "fill": [UGV_COLOR if k in window_nodes else "white" for k in range(len(u.t_nodes))],
@@ -379,7 +378,6 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     P = np.asarray(scenario.targets, float)
     tcols: dict[str, list] = {k: [] for k in ("x", "y", "j", "cluster", "color", "gamma", "uav", "t_l", "t_b", "t_e",
                                               "t_r", "monitoring", "e_launch", "e_recovery")}
-    raw = {int(s["target"]): s for s in plan.get("sorties") or ()}
     for j in range(len(P)):
         s = sortie_of.get(j)
         tcols["x"].append(float(P[j, 0]))
@@ -392,8 +390,8 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
         for key in ("t_l", "t_b", "t_e", "t_r"):
             tcols[key].append(np.nan if s is None else getattr(s, key))
         tcols["monitoring"].append(np.nan if s is None else s.monitoring)
-        tcols["e_launch"].append(np.nan if s is None else float(raw[j]["launch"].get("energy", np.nan)))
-        tcols["e_recovery"].append(np.nan if s is None else float(raw[j]["recovery"].get("energy", np.nan)))
+        tcols["e_launch"].append(np.nan if s is None else s.launch.energy)
+        tcols["e_recovery"].append(np.nan if s is None else s.recovery.energy)
     tsrc = ColumnDataSource(tcols)
     r_targets = fmap.scatter("x", "y", source=tsrc, marker="star", size=15, fill_color="color", line_color="black")
     fmap.text("x", "y", text="j", source=tsrc, x_offset=7, y_offset=-4, text_font_size="9pt")
@@ -472,8 +470,8 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     fsp.line(_a(tv, 2), _a(vv, 3), line_color="#1f77b4", line_width=1.5)
     fsp.scatter(u.t_nodes, u.x_nodes[:, 3], size=5, fill_color="white", line_color="#1f77b4")
     fsp.add_layout(Span(location=scenario.ugv_v_max, dimension="width", line_color="#d62728", line_dash="dashed"))
-    for w in plan.get("windows") or ():
-        fsp.add_layout(BoxAnnotation(left=float(w["t1"]), right=float(w["t2"]), fill_color="#888", fill_alpha=0.15))
+    for w in timeline.windows:
+        fsp.add_layout(BoxAnnotation(left=w.t1, right=w.t2, fill_color="#888", fill_alpha=0.15))
     fsp.y_range = Range1d(-0.5, 1.15 * max(scenario.ugv_v_max, float(np.nanmax(vv))))
 
     e_max = float(scenario.uav.energy_max)
