@@ -16,7 +16,7 @@ check of the planner's output and imports none of the planner's code.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -100,6 +100,20 @@ class Sortie:
     def times(self) -> tuple[float, float, float, float]:
         """``(t_l, t_b, t_e, t_r)``."""
         return self.t_l, self.t_b, self.t_e, self.t_r
+
+
+@dataclass(frozen=True)
+class TargetSortie(Sortie):
+    """A sortie with what the scenario and the windows say of its target: its position ``p_m`` and
+    ``gamma_e``, the return budget (15)."""
+
+    p_m: np.ndarray
+    gamma: float
+
+    @classmethod
+    def of(cls, sortie: Sortie, p_m: np.ndarray, gamma: float) -> TargetSortie:
+        return cls(**{f.name: getattr(sortie, f.name) for f in fields(Sortie)}, p_m=np.asarray(p_m, float),
+                   gamma=float(gamma))
 
 
 @dataclass(frozen=True)

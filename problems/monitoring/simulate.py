@@ -96,7 +96,7 @@ from scipy.optimize import brentq
 from problems.monitoring.bicycle import UgvFlight
 from problems.monitoring.inputs import InputError, read_inputs
 from problems.monitoring.outputs import write_figure
-from problems.monitoring.plan_reader import Leg, PlanReadError, UgvNodes, read_plan
+from problems.monitoring.plan_reader import Leg, PlanReadError, TargetSortie, UgvNodes, read_plan
 from problems.monitoring.scenario import Scenario
 
 RTOL = ATOL = 1e-9  # solve_ivp (DOP853), the UAV flights
@@ -407,29 +407,11 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
 
 
 @dataclass(frozen=True)
-class _SortiePlan:
-    """A sortie as the execution flies it: the plan's (:class:`~problems.monitoring.plan_reader.Sortie`),
-    with its target's position ``p_m`` and ``gamma_e``."""
-
-    index: int
-    uav: int
-    target: int
-    t_l: float
-    t_b: float
-    t_e: float
-    t_r: float
-    p_m: np.ndarray
-    gamma: float
-    launch: Leg
-    recovery: Leg
-
-
-@dataclass(frozen=True)
 class _Plan:
     K: np.ndarray
     P_c: np.ndarray
     ugv: UgvNodes
-    sorties: tuple[_SortiePlan, ...]
+    sorties: tuple[TargetSortie, ...]
 
 
 def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
@@ -456,8 +438,7 @@ def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
                 raise SimulationInputError(f"{path}.{name}: spans [{leg.t[0]}, {leg.t[-1]}] s, not {[a, b]}")
         if s.t_l < t[0] - TIME_TOL or s.t_r > t[-1] + TIME_TOL:
             raise SimulationInputError(f"{path}: [t_l, t_r] = [{s.t_l}, {s.t_r}] s outside the UGV's plan")
-        sorties.append(_SortiePlan(s.index, s.uav, j, *times, p_m=np.asarray(position[j], float), gamma=gamma[j],
-                                   launch=s.launch, recovery=s.recovery))
+        sorties.append(TargetSortie.of(s, position[j], gamma[j]))
     P_c = data.reachable_set.P_c
     return _Plan(K=data.reachable_set.K, P_c=(P_c + P_c.T) / 2, ugv=data.ugv, sorties=tuple(sorties))
 
@@ -608,7 +589,7 @@ class _Draw:
         return (spans * self.power).sum(axis=-1).reshape(t.shape)
 
 
-def _draw(model: MonitoringModel, rng: np.random.Generator, s: _SortiePlan, energy_max: float) -> _Draw:
+def _draw(model: MonitoringModel, rng: np.random.Generator, s: TargetSortie, energy_max: float) -> _Draw:
     duration = s.t_e - s.t_b
     f = rng.uniform(model.low, model.high)
     n = max(math.ceil(duration / model.period), 1)
@@ -633,7 +614,7 @@ class _Prepared:
     point ``p_r = p_g(t_r)``, where the UGV's integration is at ``t_r`` (the law aims at it and
     the rendezvous is checked against it)."""
 
-    plan: _SortiePlan
+    plan: TargetSortie
     launch: _Track
     station: _Track
     station_sol: Any
@@ -641,7 +622,7 @@ class _Prepared:
     p_r: np.ndarray
 
 
-def _prepare(s: _SortiePlan, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
+def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
     g = traj.state_before(s.t_l)
     x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
     launch = flyer.track_leg(s.launch, x0)

@@ -34,13 +34,13 @@ plan only keeps ``gamma_e`` for the return and ``monitor_reserve`` for it).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from problems.monitoring.figures import UgvPath, integrate_ugv, target_gammas, uav_leg_states
-from problems.monitoring.plan_reader import Sortie, Window, read_sorties, read_windows
+from problems.monitoring.plan_reader import TargetSortie, Window, read_sorties, read_windows
 from problems.monitoring.scenario import Scenario
 
 #: The phases of a UAV, in the order of a sortie.
@@ -48,13 +48,9 @@ PHASES = ("on_ugv", "launch", "monitoring", "recovery")
 
 
 @dataclass(frozen=True)
-class SortieTimes(Sortie):
-    """One sortie of the plan, as read (:class:`~problems.monitoring.plan_reader.Sortie`: who flies it,
-    where to, its instants (20), (27)-(29), its legs), with its target's position ``p_m`` and ``gamma_e``,
-    the return budget (15)."""
-
-    p_m: np.ndarray
-    gamma: float
+class SortieTimes(TargetSortie):
+    """One sortie of the plan, as read (:class:`~problems.monitoring.plan_reader.TargetSortie`: who flies
+    it, where to, its instants (20), (27)-(29), its legs, its target's ``p_m`` and ``gamma_e``), in time."""
 
     @property
     def monitoring(self) -> float:
@@ -92,10 +88,7 @@ class Timeline:
         self.sorties: list[SortieTimes] = []
         for s in read_sorties(plan) if plan.get("sorties") else ():
             j = s.target
-            self.sorties.append(SortieTimes(
-                **{f.name: getattr(s, f.name) for f in fields(Sortie)},
-                p_m=np.asarray(scenario.targets[j], float), gamma=float(gammas.get(j, scenario.uav.gamma_max)),
-            ))
+            self.sorties.append(SortieTimes.of(s, scenario.targets[j], gammas.get(j, scenario.uav.gamma_max)))
         self._by_uav = {i: sorted((s for s in self.sorties if s.uav == i), key=lambda s: s.t_l)
                         for i in range(self.uav_count)}
 
