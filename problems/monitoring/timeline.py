@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from problems.monitoring.figures import UgvPath, integrate_ugv, target_gammas, uav_leg_states
+from problems.monitoring.plan_reader import TargetSortie, Window, read_sorties, read_windows
 from problems.monitoring.scenario import Scenario
 
 #: The phases of a UAV, in the order of a sortie.
@@ -47,21 +48,9 @@ PHASES = ("on_ugv", "launch", "monitoring", "recovery")
 
 
 @dataclass(frozen=True)
-class SortieTimes:
-    """One sortie of the plan: who flies it, where to, its instants (20), (27)-(29) and its legs."""
-
-    index: int  # position in plan["sorties"]
-    uav: int
-    target: int
-    cluster: int
-    t_l: float
-    t_b: float
-    t_e: float
-    t_r: float
-    p_m: np.ndarray
-    gamma: float  # gamma_e of the target: the return budget (15)
-    launch: Mapping[str, Any]
-    recovery: Mapping[str, Any]
+class SortieTimes(TargetSortie):
+    """One sortie of the plan, as read (:class:`~problems.monitoring.plan_reader.TargetSortie`: who flies
+    it, where to, its instants (20), (27)-(29), its legs, its target's ``p_m`` and ``gamma_e``), in time."""
 
     @property
     def monitoring(self) -> float:
@@ -95,15 +84,11 @@ class Timeline:
         self.T_f = float(self.ugv.t_nodes[-1])
         self.uav_count = int(scenario.uav_count)
         gammas = target_gammas(scenario, plan)
+        self.windows: tuple[Window, ...] = read_windows(plan) if plan.get("windows") is not None else ()
         self.sorties: list[SortieTimes] = []
-        for i, s in enumerate(plan.get("sorties") or ()):
-            j = int(s["target"])
-            self.sorties.append(SortieTimes(
-                index=i, uav=int(s["uav"]), target=j, cluster=int(s["cluster"]),
-                t_l=float(s["t_l"]), t_b=float(s["t_b"]), t_e=float(s["t_e"]), t_r=float(s["t_r"]),
-                p_m=np.asarray(scenario.targets[j], float), gamma=float(gammas.get(j, scenario.uav.gamma_max)),
-                launch=s["launch"], recovery=s["recovery"],
-            ))
+        for s in read_sorties(plan) if plan.get("sorties") else ():
+            j = s.target
+            self.sorties.append(SortieTimes.of(s, scenario.targets[j], gammas.get(j, scenario.uav.gamma_max)))
         self._by_uav = {i: sorted((s for s in self.sorties if s.uav == i), key=lambda s: s.t_l)
                         for i in range(self.uav_count)}
 
@@ -152,9 +137,7 @@ class Timeline:
         c1, c2 = float(self.scenario.uav.c1), float(self.scenario.uav.c2)
         ts, es, spent = [], [], 0.0
         for leg in (sortie.launch, sortie.recovery):
-            t = np.asarray(leg.get("t") or (), float)
-            if t.size < 2:
-                continue
+            t = leg.t
             frac = np.linspace(0.0, 1.0, substeps + 1)[:-1]
             grid = np.append((t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel(), t[-1])
             x, a = uav_leg_states(leg, grid)
@@ -163,8 +146,6 @@ class Timeline:
             ts.append(grid)
             es.append(spent + cum)
             spent += float(cum[-1])
-        if not ts:
-            return np.array([sortie.t_l, sortie.t_r]), np.zeros(2)
         return np.concatenate(ts), np.concatenate(es)
 
 
