@@ -126,11 +126,13 @@ def window_duration(scenario: Scenario, law: RecoveryLaw) -> float:
     The recovery (27) leaves its target at ``t_e = t_2 - T_rec``, and the
     launch (29) must reach the target before then. A UAV launched when the
     UGV enters the window (``t_1``, the UGV inside R_K, at most
-    ``launch_flight_bound`` from the target; within the launch's energy, as
-    ``gamma_max < E_max / 2`` provides) arrives by ``t_e`` when the window
-    lasts this long. A shorter ``T_min`` lets the plan reach a cluster so
-    early that no launch can (seen on generated scenarios whose ``T_min``
-    is shorter than ``T_rec``: the first cluster's launches infeasible)."""
+    ``launch_flight_bound`` from the target at the UAV's top speed) then has
+    the time to arrive by ``t_e``. A shorter ``T_min`` let the plan reach
+    a cluster so early that no launch could (a generated scenario whose
+    ``T_min`` is shorter than ``T_rec``: the first cluster's launches
+    infeasible). This is about time only: it does not make the launch's
+    energy suffice (a flight at top speed costs more than the budget on
+    some scenarios; then the launch must leave earlier, from further away)."""
     return max(scenario.T_min, law.T_rec + launch_flight_bound(scenario, law))
 
 
