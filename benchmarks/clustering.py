@@ -269,7 +269,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             continue
         given = 5 if r["name"] == "reference-targets" else len(broad_scenario_data(int(r["name"].split("-")[1]))[
             "clusters"])  # for scattered-SEED: the centres the targets were scattered around
-        nn = "same order"
+        nn = "same order" if abs(r["nn_route_m"] - r["route_m"]) < 1e-6 else "not planned (no --nn)"
         if "nn_T_f" in r:
             nn = f"{r['nn_T_f'] - (r['T_f'] - r['T_f_minus_T0']):.1f} ({r['nn_status']})"
         out.append(
