@@ -2,7 +2,7 @@
 
     ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--orders K] [--node-only] [--quiet] [--workers W]
     ptr-mission check SCENARIO PLAN
-    ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR]
+    ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--disturbance FILE] [--ugv-... X]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
     ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]
 
@@ -85,6 +85,24 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument("--runs", type=int, default=50, help="runs (default 50)")
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     simulate.add_argument("--out", default=None, help="folder for the energy figure (default: none)")
+    ugv = simulate.add_argument_group("UGV disturbances (default: none, the UGV follows its plan perfectly; "
+                                      "docs/mission.md)")
+    ugv.add_argument("--disturbance", default=None, metavar="FILE",
+                     help="TOML file of disturbance parameters (keys as the options without --ugv-, with _; "
+                          "stops = [[start, duration], ...]); the options override it")
+    for key, option, unit, what in (
+        ("speed_lag", "--ugv-speed-lag", "s", "time constant of the first-order lag of the commanded speed"),
+        ("speed_noise", "--ugv-speed-noise", "m/s^2", "std of the noise acceleration, held per noise period"),
+        ("noise_period", "--ugv-noise-period", "s", "span over which the noise is held (default 10)"),
+        ("stop_rate", "--ugv-stop-rate", "1/s", "rate of the Poisson process of random stops"),
+        ("stop_mean", "--ugv-stop-mean", "s", "mean duration of a random stop (exponential; default 60)"),
+        ("heading_drift", "--ugv-heading-drift", "rad/m", "std of the per-run heading bias per metre driven"),
+        ("control_period", "--ugv-control-period", "s", "period of the path-following controller (default 0.2)"),
+    ):
+        ugv.add_argument(option, dest=f"ugv_{key}", type=float, default=None, metavar=unit.upper().replace("/", "_"),
+                         help=f"{what} [{unit}]")
+    ugv.add_argument("--ugv-stop", dest="ugv_stops", action="append", default=None, metavar="START:DURATION",
+                     help="a forced stop [s] (repeatable)")
     sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
     sweep.add_argument("--count", type=int, default=len(BENCHMARK_SEEDS),
                        help=f"number of scenarios (default {len(BENCHMARK_SEEDS)}, the benchmark seeds)")
@@ -244,9 +262,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return main_view(args.plan, args.scenario, args.out)
     if args.command == "simulate":
+        from problems.monitoring.disturbance import OPTIONS, DisturbanceError, disturbance_from
         from problems.monitoring.simulate import main_simulate
 
-        return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out)
+        try:
+            disturbance = disturbance_from({key: getattr(args, f"ugv_{key}") for key in OPTIONS}, args.ugv_stops,
+                                           args.disturbance)
+        except DisturbanceError as err:
+            print(f"ptr-mission simulate: {err}", file=sys.stderr)
+            return 2
+        return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out,
+                             disturbance=disturbance)
     return _check_command(args)
 
 

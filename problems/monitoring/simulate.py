@@ -94,6 +94,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from problems.monitoring.bicycle import UgvFlight
+from problems.monitoring.disturbance import ActualUgv, Disturbance, PlannedPath, drive
 from problems.monitoring.inputs import InputError, read_inputs
 from problems.monitoring.outputs import write_figure
 from problems.monitoring.plan_reader import Leg, PlanReadError, TargetSortie, UgvNodes, read_plan
@@ -107,6 +108,8 @@ ARRIVAL_POSITION_TOL = 0.5  # m, the UAV on its target at t_b
 ARRIVAL_VELOCITY_TOL = 0.05  # m/s
 ENERGY_TOL = 1.0  # J over E_max allowed (the checker's ENERGY_ABS: the plan's own energy precision)
 TIME_TOL = 1e-6  # s
+AIM_PERIOD = 10.0  # s, how often a returning UAV's linear law updates its aim at the disturbed UGV
+DRIVE_BATCH = 25  # disturbed UGV runs driven together (vectorized)
 FIGURE = "simulation_energy.png"
 DPI = 120
 
@@ -264,11 +267,18 @@ class SortieOutcome:
     accel_max: float
     failures: tuple[Failure, ...]
     trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    x_r: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UAV's state at t_r
+    p_g: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UGV's position at t_r
 
     @property
     def early(self) -> bool:
         """True when the UAV left on energy before the planned ``t_e``."""
         return self.mode is not ReturnMode.PLANNED_LEG
+
+    @property
+    def lost(self) -> bool:
+        """The rendezvous is lost: not recovered within epsilon (1 m slack), or over E_max."""
+        return any(f.item in ("recovery", "energy") for f in self.failures)
 
     @property
     def monitoring(self) -> float:
@@ -302,6 +312,30 @@ class TargetSummary:
     failures: int
 
 
+@dataclass(frozen=True)
+class UgvOutcome:
+    """The disturbed UGV of one run: arrival at the final position (None: not within the time driven),
+    largest lateness against the plan [s], largest distance from the planned path [m], its stops."""
+
+    run: int
+    arrival: float | None
+    lateness: float
+    deviation: float
+    stops: int
+    stopped: float
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """One run: sorties, rendezvous lost, total monitoring time [s], the UGV's outcome (None undisturbed)."""
+
+    run: int
+    sorties: int
+    lost: int
+    monitoring: float
+    ugv: UgvOutcome | None
+
+
 @dataclass
 class SimulationReport:
     """The outcome of :func:`simulate_plan`: every sortie of every run, in run then plan order."""
@@ -314,6 +348,23 @@ class SimulationReport:
     energy_max: float
     epsilon: float
     outcomes: list[SortieOutcome] = field(default_factory=list)
+    disturbance: Disturbance | None = None
+    ugv: list[UgvOutcome] = field(default_factory=list)
+
+    def lost(self, run: int | None = None) -> int:
+        """Rendezvous lost (a sortie with a ``recovery`` or ``energy`` failure), in ``run`` or in all runs."""
+        return sum(o.lost for o in self.outcomes if run is None or o.run == run)
+
+    def runs_summary(self) -> list[RunOutcome]:
+        """Per run: rendezvous lost, total monitoring time and the UGV's outcomes (when disturbed)."""
+        ugv = {u.run: u for u in self.ugv}
+        out = []
+        for run in range(self.runs):
+            mine = [o for o in self.outcomes if o.run == run]
+            u = ugv.get(run)
+            out.append(RunOutcome(run=run, sorties=len(mine), lost=sum(o.lost for o in mine),
+                                  monitoring=float(sum(o.monitoring for o in mine)), ugv=u))
+        return out
 
     @property
     def failures(self) -> list[Failure]:
@@ -391,6 +442,9 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
         lines.extend(str(f) for f in failures[:max_failures])
         if len(failures) > max_failures:
             lines.append(f"... and {len(failures) - max_failures} more")
+    if report.disturbance is not None:
+        lines.append("")
+        lines.extend(format_runs(report))
     counts = report.counts()
     verdict = "OK" if report.ok else "FAILED"
     by_item = ", ".join(f"{item} {n}" for item, n in counts.items())
@@ -401,6 +455,43 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
         f"{report.early_returns} of {n_sorties} sorties returned early on energy"
     )
     return "\n".join(lines)
+
+
+def format_runs(report: SimulationReport, max_rows: int = 10) -> list[str]:
+    """The disturbed runs: the disturbance, one row per run (the ``max_rows`` with the most rendezvous lost,
+    then the latest), and the sums over runs."""
+    runs = report.runs_summary()
+    lines = [report.disturbance.describe() if report.disturbance is not None else "UGV undisturbed",
+             f"{'run':>5} {'lost':>4} {'monitoring':>10} {'arrival':>8} {'late':>7} {'off path':>8} {'stops':>5}"]
+    shown = sorted(runs, key=lambda r: (-r.lost, -(r.ugv.lateness if r.ugv else 0.0), r.run))[:max_rows]
+    for r in sorted(shown, key=lambda r: r.run):
+        u = r.ugv
+        arrival = "never" if u is None or u.arrival is None else f"{u.arrival:8.1f}"
+        lines.append(f"{r.run:5d} {r.lost:4d} {r.monitoring:10.1f} {arrival:>8} "
+                     f"{u.lateness if u else 0.0:7.1f} {u.deviation if u else 0.0:8.2f} {u.stops if u else 0:5d}")
+    if len(runs) > len(shown):
+        lines.append(f"({len(runs) - len(shown)} more runs not shown)")
+    sorties = sum(r.sorties for r in runs)
+    lost = sum(r.lost for r in runs)
+    ugv = [r.ugv for r in runs if r.ugv is not None]
+    arrivals = [u.arrival for u in ugv if u.arrival is not None]
+    monitoring = np.array([r.monitoring for r in runs])
+    lines.append(f"Rendezvous lost: {lost} of {sorties} ({100.0 * lost / max(sorties, 1):.2f} %) in "
+                 f"{sum(r.lost > 0 for r in runs)} of {len(runs)} runs; total monitoring mean "
+                 f"{monitoring.mean():.1f} s "
+                 f"(min {monitoring.min():.1f} s)")
+    if ugv:
+        late = np.array([u.lateness for u in ugv])
+        off = np.array([u.deviation for u in ugv])
+        arrived = (f"arrival mean {np.mean(arrivals):.1f} s, latest {np.max(arrivals):.1f} s" if arrivals
+                   else "no arrival")
+        lines.append(f"UGV: {arrived} ({len(ugv) - len(arrivals)} never arrived); largest lateness mean "
+                     f"{late.mean():.1f} s, max {late.max():.1f} s; largest distance from the path mean "
+                     f"{off.mean():.2f} m, max {off.max():.2f} m")
+    lines.append("(per run: lost: rendezvous not recovered within epsilon (1 m slack) or over E_max; monitoring: "
+                 "total [s]; arrival at the final position [s]; late: largest lateness against the plan [s]; "
+                 "off path: largest distance from the planned path [m])")
+    return lines
 
 
 # --------------------------------------------------------------------------------------------------- reading
@@ -535,6 +626,38 @@ class _Flyer:
             pieces.append(tr)
         return _join(pieces)
 
+    def track_leg_to(self, leg: Leg, x0: np.ndarray, offset: Callable[[float], np.ndarray],
+                     shift: float = 0.0) -> _Track:
+        """Track ``leg`` (moved by ``shift``) from ``x0`` toward where the disturbed UGV is: the reference is
+        the leg plus ``sigma(t) D_k``, ``D_k = offset(t_k)`` (the UGV's offset from its plan, read at the
+        start of each leg interval and held over it) and ``sigma`` the smoothstep ``3 tau^2 - 2 tau^3`` over
+        the leg's span (0 at its start, 1 at its end), its derivatives added to the velocity and input
+        references."""
+        y = np.concatenate([x0, [0.0]])
+        pieces = []
+        t_start, span = float(leg.t[0]), float(leg.t[-1] - leg.t[0])
+        for k in range(leg.t.size - 1):
+            tk, h = float(leg.t[k]), float(leg.t[k + 1] - leg.t[k])
+            pk, vk, uk = leg.X[k, :2], leg.X[k, 2:], leg.U[k]
+            du = leg.U[k + 1] - uk
+            D = np.asarray(offset(tk + shift), float)
+
+            def control(t: float, z: np.ndarray, tk: float = tk, h: float = h, pk=pk, vk=vk, uk=uk,
+                        du=du, D=D) -> np.ndarray:
+                tau = t - shift - tk
+                r = min(max((t - shift - t_start) / span, 0.0), 1.0)
+                sig, dsig, ddsig = r * r * (3 - 2 * r), 6 * r * (1 - r) / span, (6 - 12 * r) / (span * span)
+                u_ref = uk + du * (tau / h) + ddsig * D
+                v_ref = vk + uk * tau + du * (tau * tau / (2 * h)) + dsig * D
+                p_ref = pk + vk * tau + uk * (tau * tau / 2) + du * (tau**3 / (6 * h)) + sig * D
+                return self.saturate(u_ref[0] + self.kp * (p_ref[0] - z[0]) + self.kd * (v_ref[0] - z[2]),
+                                     u_ref[1] + self.kp * (p_ref[1] - z[1]) + self.kd * (v_ref[1] - z[3]))
+
+            tr, _ = self.fly(control, tk + shift, tk + h + shift, y, self.samples)
+            y = np.concatenate([tr.X[-1], [0.0]])
+            pieces.append(tr)
+        return _join(pieces)
+
     def station(self, p: np.ndarray, t0: float, t1: float, x0: np.ndarray) -> tuple[_Track, Any]:
         """Keep station at ``p`` (PD, saturated) over ``[t0, t1]``: the UAV while monitoring."""
         px, py = float(p[0]), float(p[1])
@@ -554,6 +677,20 @@ class _Flyer:
 
         tr, _ = self.fly(control, t0, t1, np.concatenate([x0, [0.0]]), max(math.ceil(t1 - t0), 1))
         return tr
+
+    def law_to(self, aim: Callable[[float], np.ndarray], t0: float, t1: float, x0: np.ndarray) -> _Track:
+        """The linear law (27) toward the disturbed UGV: over consecutive spans of ``AIM_PERIOD`` seconds
+        (the last one shorter), toward ``aim(start of the span)``, where the UGV will be at ``t_r`` if it stays
+        as far off its plan as it is now."""
+        edges = np.append(np.arange(t0, t1, AIM_PERIOD), t1)
+        if edges.size >= 3 and edges[-1] - edges[-2] < 1e-6:
+            edges = np.delete(edges, -2)
+        pieces, x = [], x0
+        for a, b in itertools.pairwise(edges):
+            tr = self.law(np.asarray(aim(float(a)), float), float(a), float(b), x)
+            pieces.append(tr)
+            x = tr.X[-1]
+        return _join(pieces)
 
 
 def _least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
@@ -620,6 +757,8 @@ class _Prepared:
     station_sol: Any
     planned_return: _Track
     p_r: np.ndarray
+    aim: Callable[[float], np.ndarray] | None = None
+    offset: Callable[[float], np.ndarray] | None = None
 
 
 def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
@@ -633,6 +772,29 @@ def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
         sol = None
     planned_return = flyer.track_leg(s.recovery, station.X[-1])
     return _Prepared(s, launch, station, sol, planned_return, p_r=traj.state_before(s.t_r)[:2])
+
+
+def _prepare_disturbed(s: TargetSortie, traj: UgvFlight, actual: ActualUgv, flyer: _Flyer) -> _Prepared:
+    """:func:`_prepare` with the disturbed UGV: the launch from where the UGV really is at ``t_l``, the
+    planned return tracked toward the UGV (:meth:`_Flyer.track_leg_to`), the rendezvous judged at the
+    UGV's actual position at ``t_r``; ``aim`` (for the law (27)) is the plan's ``p_g(t_r)`` moved by the
+    UGV's current offset from its plan."""
+    g = actual.state(s.t_l)
+    x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
+    launch = flyer.track_leg(s.launch, x0)
+    if s.t_e > s.t_b + TIME_TOL:
+        station, sol = flyer.station(s.p_m, s.t_b, s.t_e, launch.X[-1])
+    else:
+        station = _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1))
+        sol = None
+    planned_return = flyer.track_leg_to(s.recovery, station.X[-1], actual.offset)
+    p_plan = traj.state_before(s.t_r)[:2]
+
+    def aim(t: float) -> np.ndarray:
+        return p_plan + actual.offset(t)
+
+    return _Prepared(s, launch, station, sol, planned_return, p_r=actual.state(s.t_r)[:2], aim=aim,
+                     offset=actual.offset)
 
 
 def _station_state(prep: _Prepared, t: float) -> np.ndarray:
@@ -689,11 +851,16 @@ def _execute(
     elif execution.early_return is EarlyReturn.PLANNED_LEG:
         mode = ReturnMode.PLANNED_LEG_EARLY
         shift = t_d - s.t_e
-        leg = flyer.track_leg(s.recovery, y_d[:4], shift=shift)
-        ret = _join([leg, flyer.law(prep.p_r, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
+        if prep.offset is None:
+            leg = flyer.track_leg(s.recovery, y_d[:4], shift=shift)
+            ret = _join([leg, flyer.law(prep.p_r, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
+        else:
+            leg = flyer.track_leg_to(s.recovery, y_d[:4], prep.offset, shift=shift)
+            ret = _join([leg, flyer.law_to(prep.aim, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
     elif execution.early_return is EarlyReturn.LINEAR_LAW and s.t_r - t_d >= T_rec * (1 - 1e-9):
         mode = ReturnMode.LINEAR_LAW
-        ret = flyer.law(prep.p_r, t_d, s.t_r, y_d[:4])
+        ret = (flyer.law(prep.p_r, t_d, s.t_r, y_d[:4]) if prep.aim is None
+               else flyer.law_to(prep.aim, t_d, s.t_r, y_d[:4]))
     else:  # HOVER, or LINEAR_LAW with less than T_rec left before t_r
         mode = ReturnMode.HOVER
         rest = prep.station
@@ -754,7 +921,7 @@ def _execute(
         t_l=s.t_l, t_b=s.t_b, t_e=s.t_e, t_depart=t_d, t_r=s.t_r, mode=mode,
         energy_launch=E_launch, energy_station=E_station, energy_monitoring=E_monitoring, energy_return=E_return,
         V_c=vc, arrival=arrival, arrival_miss=miss, speed_max=float(speed[i]), accel_max=float(accel[m]),
-        failures=tuple(failures), trace=trace,
+        failures=tuple(failures), trace=trace, x_r=x_r.copy(), p_g=np.asarray(prep.p_r, float).copy(),
     )
 
 
@@ -768,6 +935,7 @@ def simulate_plan(
     execution: Execution | None = None,
     trace_run: int | None = 0,
     on_run: Callable[[int, bool], None] | None = None,
+    disturbance: Disturbance | None = None,
 ) -> SimulationReport:
     """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
     with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
@@ -777,6 +945,12 @@ def simulate_plan(
     (for :func:`energy_figure`), None for none. ``on_run(run, failed)`` is called after each run (for a
     progress bar; ``failed``: the run has a failure). Raises ``SimulationInputError`` when the plan
     cannot be read or executed, ``ValueError`` on bad arguments.
+
+    ``disturbance`` (None: the UGV follows its plan perfectly, as above): the UGV is the disturbed
+    bicycle of :mod:`problems.monitoring.disturbance` driven along the plan, run ``r``'s drawn from
+    ``SeedSequence(seed).spawn(runs)[r].spawn(1)[0]`` (so the monitoring draws are those of the
+    undisturbed run); every sortie is then flown against it (:func:`_prepare_disturbed`), and
+    ``report.ugv`` holds the UGV's outcomes per run.
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
@@ -790,12 +964,27 @@ def simulate_plan(
         k, message = next(iter(traj.failed.items()))
         raise SimulationInputError(f"ugv: (18) cannot be integrated over interval {k}: {message}")
     flyer = _Flyer(scenario, data.K, execution)
-    prepared = [_prepare(s, traj, flyer) for s in data.sorties]
+    prepared = [_prepare(s, traj, flyer) for s in data.sorties] if disturbance is None else []
     report = SimulationReport(scenario=scenario.name, runs=runs, seed=seed, model=model, execution=execution,
-                              energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon)
-    for run, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
+                              energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon,
+                              disturbance=disturbance)
+    children = np.random.SeedSequence(seed).spawn(runs)
+    if disturbance is not None:
+        path = PlannedPath.of(traj, scenario, disturbance.control_period)
+        ugv_seeds = [child.spawn(1)[0] for child in children]
+        batch: list[ActualUgv] = []
+    for run, child in enumerate(children):
         rng = np.random.default_rng(child)
         failed = False
+        if disturbance is not None:
+            if run % DRIVE_BATCH == 0:
+                seeds = ugv_seeds[run:run + DRIVE_BATCH]
+                batch = drive(path, disturbance, [np.random.default_rng(q) for q in seeds])
+            actual = batch[run % DRIVE_BATCH]
+            report.ugv.append(UgvOutcome(run=run, arrival=actual.arrival, lateness=actual.lateness,
+                                         deviation=actual.deviation, stops=len(actual.stops),
+                                         stopped=float(sum(d for _a, d in actual.stops))))
+            prepared = [_prepare_disturbed(s, traj, actual, flyer) for s in data.sorties]
         for prep in prepared:
             draw = _draw(model, rng, prep.plan, scenario.uav.energy_max)
             outcome = _execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run)
@@ -863,7 +1052,12 @@ def energy_figure(report: SimulationReport, path: str | Path, run: int | None = 
 
 
 def main_simulate(
-    scenario_path: str | Path, plan_path: str | Path, runs: int = 50, seed: int = 0, out_dir: str | Path | None = None
+    scenario_path: str | Path,
+    plan_path: str | Path,
+    runs: int = 50,
+    seed: int = 0,
+    out_dir: str | Path | None = None,
+    disturbance: Disturbance | None = None,
 ) -> int:
     """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S]``: print the table (and, with
     ``out_dir``, write ``out_dir/simulation_energy.png``). Exit status 0 when no run fails, 1 when any
@@ -885,7 +1079,7 @@ def main_simulate(
 
     try:
         with progress_bar(total=runs, desc="simulate", unit="run") as bar:
-            report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run)
+            report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run, disturbance=disturbance)
     except SimulationInputError as err:
         print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2
