@@ -55,6 +55,8 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
     lost = sum(r.lost for r in summary)
     ugv = [r.ugv for r in summary if r.ugv is not None]
     arrivals = [u.arrival for u in ugv if u.arrival is not None]
+    over = [o.energy_total - scenario.uav.energy_max for o in report.outcomes
+            if any(f.item == "energy" for f in o.failures)]
     return {
         "setting": name,
         "disturbance": disturbance.describe() if disturbance is not None else "none",
@@ -67,6 +69,8 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         "off_path_max_m": float(np.max([u.deviation for u in ugv])) if ugv else 0.0,
         "arrival_mean_s": float(np.mean(arrivals)) if arrivals else None,
         "not_arrived": len(ugv) - len(arrivals),
+        "overspend_median_J": float(np.median(over)) if over else 0.0,
+        "overspend_max_J": float(np.max(over)) if over else 0.0,
         "seconds": seconds,
     }
 
@@ -88,9 +92,10 @@ def main(argv: list[str] | None = None) -> int:
         plan = json.loads(plan_path.read_text())
     rows = []
     print("| setting | disturbance | runs | rendezvous lost | fraction | runs with a loss | failures "
-          "(recovery / energy / envelope / launch) | lateness mean / max [s] | off path max [m] | arrival mean [s] "
+          "(recovery / energy / envelope / launch) | over E_max median / max [J] | lateness mean / max [s] "
+          "| off path max [m] | arrival mean [s] "
           "| monitoring mean [s] | time [s] |")
-    print("| --- " * 12 + "|")
+    print("| --- " * 13 + "|")
     for n in names:
         row = measure(plan, n, SETTINGS[n], args.runs, args.seed)
         rows.append(row)
@@ -98,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
         arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"
         print(f"| {n} | {row['disturbance']} | {row['runs']} | {row['lost']} of {row['sorties']} | "
               f"{100 * row['lost_fraction']:.1f} % | {row['runs_with_loss']} | {f['recovery']} / {f['energy']} / "
-              f"{f['envelope']} / {f['launch']} | {row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
+              f"{f['envelope']} / {f['launch']} | {row['overspend_median_J']:.0f} / {row['overspend_max_J']:.0f} | "
+              f"{row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
               f"{row['off_path_max_m']:.2f} | {arrival} | {row['monitoring_mean_s']:.1f} | {row['seconds']:.0f} |",
               flush=True)
     if args.out:

@@ -10,6 +10,12 @@ Every run executes the whole plan file (``ptr-mission-plan/1``) once:
   (:class:`~problems.monitoring.bicycle.UgvFlight`, i.e. a UGV whose tracking
   keeps it on its nodes). Its position at an instant is the left limit, where
   the integration of the interval ending there has taken it.
+  With a :class:`~problems.monitoring.disturbance.Disturbance` (``simulate_plan(...,
+  disturbance=...)``, default None: the above) the UGV is instead a disturbed bicycle driven
+  along the plan by a path-following controller, one draw per run; the launch starts from
+  its actual state, the returns track it (:meth:`_Flyer.track_leg_to`, :meth:`_Flyer.law_to`)
+  and the rendezvous is checked against its actual position at ``t_r`` (docs/mission.md,
+  "UGV disturbances in simulate").
 * **Launch (step 8).** The UAV starts on the UGV (its position and velocity
   ``v (cos theta, sin theta)`` at ``t_l``) and *tracks* the planned launch leg:
   ``u = sat(u_ref + k_p (p_ref - p) + k_d (v_ref - v))``, with ``k_p = w^2``,
