@@ -767,15 +767,19 @@ class _Prepared:
     offset: Callable[[float], np.ndarray] | None = None
 
 
-def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
-    g = traj.state_before(s.t_l)
+def _launch_and_station(s: TargetSortie, g: np.ndarray, flyer: _Flyer) -> tuple[_Track, _Track, Any]:
+    """The launch leg flown from the UGV state ``g`` at ``t_l``, and the station keeping that follows it
+    (its track and dense solution; none for a zero-length stay)."""
     x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
     launch = flyer.track_leg(s.launch, x0)
     if s.t_e > s.t_b + TIME_TOL:
         station, sol = flyer.station(s.p_m, s.t_b, s.t_e, launch.X[-1])
-    else:
-        station = _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1))
-        sol = None
+        return launch, station, sol
+    return launch, _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1)), None
+
+
+def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
+    launch, station, sol = _launch_and_station(s, traj.state_before(s.t_l), flyer)
     planned_return = flyer.track_leg(s.recovery, station.X[-1])
     return _Prepared(s, launch, station, sol, planned_return, p_r=traj.state_before(s.t_r)[:2])
 
@@ -785,14 +789,7 @@ def _prepare_disturbed(s: TargetSortie, traj: UgvFlight, actual: ActualUgv, flye
     planned return tracked toward the UGV (:meth:`_Flyer.track_leg_to`), the rendezvous judged at the
     UGV's actual position at ``t_r``; ``aim`` (for the law (27)) is the plan's ``p_g(t_r)`` moved by the
     UGV's current offset from its plan."""
-    g = actual.state(s.t_l)
-    x0 = np.array([g[0], g[1], g[3] * math.cos(g[2]), g[3] * math.sin(g[2])])
-    launch = flyer.track_leg(s.launch, x0)
-    if s.t_e > s.t_b + TIME_TOL:
-        station, sol = flyer.station(s.p_m, s.t_b, s.t_e, launch.X[-1])
-    else:
-        station = _Track(np.array([s.t_b]), launch.X[-1:].copy(), np.zeros((1, 2)), np.zeros(1))
-        sol = None
+    launch, station, sol = _launch_and_station(s, actual.state(s.t_l), flyer)
     planned_return = flyer.track_leg_to(s.recovery, station.X[-1], actual.offset)
     p_plan = traj.state_before(s.t_r)[:2]
 

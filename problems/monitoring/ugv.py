@@ -256,9 +256,10 @@ def ugv_problem(
         raise ValueError(f"ugv_problem: obstacles must be 'keep_out' or 'sagitta', not {obstacles!r}")
     obstacle_mode = obstacles
     layout = layout or window_layout(scenario, law)
-    if window_duration(scenario, law) > scenario.T_min:
+    T_w = window_duration(scenario, law)
+    if T_w > scenario.T_min:
         # Every window (20) long enough for a launch and the recovery flight; the guess plans for it too.
-        scenario = dataclasses.replace(scenario, T_min=window_duration(scenario, law))
+        scenario = dataclasses.replace(scenario, T_min=T_w)
     N, L_wb = scenario.N, scenario.ugv_wheelbase
     if guess not in ("polyline", "driven"):
         raise ValueError(f"ugv_problem: guess must be 'driven' or 'polyline', not {guess!r}")
