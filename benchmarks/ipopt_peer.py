@@ -12,8 +12,7 @@ integrated by RK4 with PTR's ``rk4_substeps`` steps in normalized time
 one dilation per interval or one shared (as the problem's ``time_mode``), the
 same bounds, boundary values, constraints (convex and non-convex, at the same
 nodes; norm bounds squared, to be smooth), the same cost and the same initial
-guess. What PTR adds to its subproblems only to shape its steps (the energy
-curvature terms of the sorties, which vanish at a solution) is left out.
+guess.
 
 Each answer (PTR's and IPOPT's) is re-checked here, independently of both:
 the cost recomputed from the returned nodes, the largest violation of the
@@ -246,8 +245,6 @@ def launch_spec() -> Spec:
                  "t_lo": np.array(t_lo), "t_hi": np.array(t_hi), "energy_budget": np.array(budget)}
     s_lo, s_hi = pb.s_bounds
     f = lm.launch_flight(uav, N, constants, 1.0, 0.0, (N * s_lo, N * s_hi), (t_lo, t_hi), planner.flights)
-    w = lm.curvature_weight(f.slope, float(f.E[-1]), budget, 1.0, 0.0)
-    constants["curvature_inv"] = np.array(1.0 / (w * f.T / N))
     guess = lm.as_guess(f)
     Lr = uav.v_max / uav.alpha
     cost_scale = uav.T_rec

@@ -31,7 +31,7 @@ from scipy.linalg import expm
 
 import ptr
 from problems.monitoring.reachable import RecoveryLaw
-from problems.monitoring.uav import energy_augmented_dynamics, energy_curvature
+from problems.monitoring.uav import energy_augmented_dynamics
 
 
 @dataclass(frozen=True)
@@ -162,13 +162,11 @@ def recovery_problem(law: RecoveryLaw, N: int = 20, w_time: float = 1.0, w_energ
         return ptr.Guess(X=X, U=lin.U, s=np.full(N, T_rec / N), p=np.zeros(0))
 
     def cost(v):
-        # (28a) up to a constant, plus the curvature of w_e * E(t_r) in the
-        # node velocities and accelerations, about the reference. The energy is a
-        # state, so the subproblem sees it linearized; without this term each
-        # PTR step would be a proximal-gradient step on it and converge slowly.
-        # The term vanishes at the reference, so the solution is unchanged.
-        curvature = w_energy * energy_curvature(v, uav, T_rec / N)
-        return (w_time * v.tf + w_energy * v.X[N, 4] + curvature) / cost_scale
+        # (28a) up to a constant. The energy is a state: its curvature reaches
+        # the subproblem through the core's Hessian of the Lagrangian (the
+        # energy row's multiplier weighs the flow's second derivative), so the
+        # plugin adds none of its own (a second copy halves every step).
+        return (w_time * v.tf + w_energy * v.X[N, 4]) / cost_scale
 
     def constraints(v):
         X, U = v.X, v.U

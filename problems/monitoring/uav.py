@@ -103,14 +103,3 @@ def energy_augmented_dynamics(uav: UavParameters):
     return dynamics
 
 
-def energy_curvature(v: Any, uav: UavParameters, dt: float) -> Any:
-    """``dt * (c2 |V - V_ref|^2 + c1 |U - U_ref|^2)`` over the nodes: the curvature of
-    the energy about the PTR reference (a CVXPY expression that vanishes there).
-
-    The energy is a state, so the subproblem sees it linearized; added to the
-    cost with a weight, this term restores its curvature as a trust-region
-    metric without moving the solution.
-    """
-    import cvxpy as cp
-
-    return dt * (uav.c2 * cp.sum_squares(v.X[:, 2:4] - v.ref.X[:, 2:4]) + uav.c1 * cp.sum_squares(v.U - v.ref.U))

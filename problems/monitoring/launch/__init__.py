@@ -12,17 +12,15 @@
 from problems.monitoring.launch.backup import BACKUP_MARGIN, as_guess, launch_flight, launch_guess
 from problems.monitoring.launch.certify import ACCEPT, BACKUP_ACCEPT, LaunchConditions, launch_violations
 from problems.monitoring.launch.problem import (
-    CURVATURE_FLOOR,
     LAUNCH_SETTINGS,
     LaunchPlan,
     LaunchPlanner,
-    curvature_weight,
     launch_problem,
 )
 from problems.monitoring.launch.track import hermite
 
 __all__ = [
-    "ACCEPT", "BACKUP_ACCEPT", "BACKUP_MARGIN", "CURVATURE_FLOOR", "LAUNCH_SETTINGS", "LaunchConditions", "LaunchPlan",
-    "LaunchPlanner", "as_guess", "curvature_weight", "hermite", "launch_flight", "launch_guess", "launch_problem",
+    "ACCEPT", "BACKUP_ACCEPT", "BACKUP_MARGIN", "LAUNCH_SETTINGS", "LaunchConditions", "LaunchPlan",
+    "LaunchPlanner", "as_guess", "hermite", "launch_flight", "launch_guess", "launch_problem",
     "launch_violations",
 ]

@@ -175,8 +175,7 @@ class _Candidate(NamedTuple):
 class Flight:
     """The flight a search chose: ``X[N+1, 4]`` relative to the target, ``U``,
     ``E``, its cost (29a), its certified peaks, whether it meets every
-    constraint (with ``BACKUP_MARGIN``), and the slope ``dE/dT`` of the least
-    energy in the flight time at its ``(t_l, T)``."""
+    constraint (with ``BACKUP_MARGIN``)."""
 
     t_l: float
     T: float
@@ -187,7 +186,6 @@ class Flight:
     speed: float
     accel: float
     feasible: bool
-    slope: float
 
 
 def search(
@@ -278,12 +276,7 @@ def search(
     q = start_q(np.array(t_l), np.array(h))  # [axis, 2]
     X, U, E = fl.flight(h, fam, q, uav)
     g = fl.measure(fl.maps(np.array(h), np.array(fam), uav), q)
-    # The slope of the least energy (family 0) in T: the energy's multiplier
-    # in (29) is about -w_t / slope where T trades with the energy.
-    h_pm = h * np.array([1.0 - 1e-4, 1.0 + 1e-4])
-    E_pm = fl.measure(fl.maps(h_pm, np.zeros(2, int), uav), start_q(np.full(2, t_l), h_pm)).E
-    return Flight(t_l, T, X, U, E, cost, float(g.speed), float(g.accel), viol <= 0.0,
-                   float((E_pm[1] - E_pm[0]) / (2e-4 * T)))
+    return Flight(t_l, T, X, U, E, cost, float(g.speed), float(g.accel), viol <= 0.0)
 
 
 def launch_flight(

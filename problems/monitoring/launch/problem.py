@@ -23,13 +23,10 @@ Guess and backup: :mod:`problems.monitoring.launch.backup` (closed-form
 least-energy flights on the solver's mesh, searched over ``(t_l, T)``);
 certification: :mod:`problems.monitoring.launch.certify`.
 
-The launch's PTR needs more than a guess: the energy budget is active and the
-energy is a state that the subproblem sees linearized, so its curvature (the
-Hessian of the Lagrangian of (29)) is put back with the budget's multiplier,
-which differs from launch to launch (:func:`curvature_weight`); and the launch
-uses lighter exact penalties than the core's defaults (its multipliers are
-below 1) with a trust region that may relax much further (``LAUNCH_SETTINGS``).
-How these were found is recorded in ``benchmarks/README.md`` ("Notes").
+The energy budget is usually active and the energy is a state that the
+subproblem sees linearized; its curvature reaches the subproblem through the
+core's Hessian of the Lagrangian (the energy row's multiplier carries the
+budget's), so the problem adds none of its own.
 """
 
 from __future__ import annotations
@@ -50,12 +47,6 @@ from problems.monitoring.uav import UavParameters, energy_augmented_dynamics
 
 #: PTR settings for launches (29): those of the sorties (recovery.py).
 LAUNCH_SETTINGS = SORTIE_SETTINGS
-
-#: Least weight of the energy's curvature (s of arrival per unit of energy,
-#: times w_t^l; an active budget's multiplier is ~1 / v^2): a budget that is
-#: not active needs none, but the cone that carries the term is
-#: ill-conditioned for vanishing weights.
-CURVATURE_FLOOR = 1e-4
 
 @dataclass(frozen=True)
 class LaunchPlan:
@@ -85,25 +76,6 @@ class LaunchPlan:
     backup: UavTrajectory | None = None
 
 
-def curvature_weight(slope: float, energy: float, budget: float, w_time: float, w_energy: float) -> float:
-    """The weight of the energy's curvature in the subproblem of (29), from the guess.
-
-    The subproblem sees the energy (a state) linearized; its curvature about
-    the reference, weighted by the energy's multiplier in the Lagrangian of
-    (29), restores the second-order model of an SQP step (and vanishes at the
-    reference: it changes the steps, not the solution). That multiplier is
-    ``w_e^l`` plus the budget's, about ``-w_t^l / (dE/dT)`` when the budget is
-    active, with ``dE/dT`` the slope of the least energy in the flight time
-    (an arrival later by dT buys -dE/dT dT of energy); that multiplier itself,
-    neither less nor more (benchmarks/README.md, "Notes"). At least
-    ``CURVATURE_FLOOR``.
-    """
-    w = w_energy
-    if energy >= 0.98 * budget and slope < 0:
-        w = max(w, -w_time / slope)
-    return max(w, CURVATURE_FLOOR * w_time)
-
-
 def launch_problem(
     uav: UavParameters,
     horizon: float,
@@ -117,9 +89,7 @@ def launch_problem(
     launch times within ``[0, horizon]``.
 
     Runtime constants: ``track_t[M]``, ``track_p[M, 2]``, ``track_v[M, 2]``,
-    ``p_m[2]``, ``t_lo``, ``t_hi``, ``energy_budget``, and ``curvature_inv``,
-    the inverse of the energy curvature's weight times the interval length
-    (see :func:`curvature_weight`; :class:`LaunchPlanner` sets it per launch).
+    ``p_m[2]``, ``t_lo``, ``t_hi`` and ``energy_budget``.
     """
     if w_time < 0 or w_energy < 0 or w_time + w_energy == 0:
         raise ValueError(f"launch weights must be >= 0 and not both 0, got w_time={w_time}, w_energy={w_energy}")
@@ -150,14 +120,6 @@ def launch_problem(
 
     def constraints(v):
         X, U = v.X, v.U
-        # The energy's curvature about the reference, dt * (c2 |dV|^2 + c1 |dU|^2)
-        # weighted (see curvature_weight): a cone t_c * curvature_inv >= |dz|^2,
-        # DPP in the runtime weight.
-        t_c, y = v.extra["curvature"], v.c["curvature_inv"]
-        dz = cp.hstack([
-            np.sqrt(uav.c2) * cp.vec(X[:, 2:4] - v.ref.X[:, 2:4], order="C"),
-            np.sqrt(uav.c1) * cp.vec(U - v.ref.U, order="C"),
-        ])
         return [
             X[0, 4] == 0,
             X[N, 0:4] == 0,  # (29d)
@@ -167,11 +129,10 @@ def launch_problem(
             X[N, 4] <= v.c["energy_budget"],
             v.p[0] >= v.c["t_lo"],
             v.p[0] + v.tf <= v.c["t_hi"],
-            cp.SOC(t_c + y, cp.hstack([2 * dz, cp.reshape(t_c - y, (1,), order="C")])),
         ]
 
-    def cost(v):  # (29a), normalized, plus the curvature term
-        return (w_time * (v.p[0] + v.tf) + w_energy * v.X[N, 4] + v.extra["curvature"]) / cost_scale
+    def cost(v):  # (29a), normalized
+        return (w_time * (v.p[0] + v.tf) + w_energy * v.X[N, 4]) / cost_scale
 
     t = np.linspace(0.0, horizon, samples)
     default_track = {
@@ -196,9 +157,7 @@ def launch_problem(
             "t_lo": np.array(0.0),
             "t_hi": np.array(horizon),
             "energy_budget": np.array(uav.energy_max - uav.gamma_max - uav.monitor_reserve),
-            "curvature_inv": np.array(1.0 / (max(w_energy, 0.01 * w_time) * T_rec / N)),
         },
-        extra_variables={"curvature": ()},
         convex_constraints=constraints,
         convex_cost=cost,
         nonconvex_constraints=(
@@ -298,8 +257,6 @@ class LaunchPlanner:
 
         if f.feasible and misses(backup, BACKUP_ACCEPT):
             f = dataclasses.replace(f, feasible=False)  # the dense re-check disagrees: not certified
-        w = curvature_weight(f.slope, float(f.E[-1]), budget, self.w_time, self.w_energy)
-        constants["curvature_inv"] = np.array(1.0 / (w * f.T / N))
         result = self.solver.solve(constants=constants, guess=as_guess(f))
 
         t_l = float(result.p[0])
