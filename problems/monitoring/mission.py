@@ -15,6 +15,7 @@ plan and for the linear-law plan (departure at ``t_r - T_rec``).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import multiprocessing as mp
@@ -261,15 +262,22 @@ def sortie_tasks(scenario: Scenario, ugv: UgvPlan) -> list[SortieTask]:
     return tasks
 
 
+def recovery_planner(scenario: Scenario, law: RecoveryLaw) -> RecoveryPlanner:
+    """The compiled recovery solver (28) of a mission (it does not depend on the UGV plan)."""
+    w_tr, w_er = scenario.recovery_weights
+    return RecoveryPlanner(law, w_time=w_tr, w_energy=w_er)
+
+
 class SortiePlanner:
     """Steps 3-4 of Algorithm 1 for one target at a time: the compiled
-    recovery (28) and launch (29) solvers of one mission, built once."""
+    recovery (28) and launch (29) solvers of one mission, built once
+    (``recovery``: an already built :func:`recovery_planner` to reuse)."""
 
-    def __init__(self, scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan) -> None:
-        w_tr, w_er = scenario.recovery_weights
+    def __init__(self, scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan,
+                 recovery: RecoveryPlanner | None = None) -> None:
         w_tl, w_el = scenario.launch_weights
         self.law, self.ugv = law, ugv
-        self.recovery = RecoveryPlanner(law, w_time=w_tr, w_energy=w_er)
+        self.recovery = recovery or recovery_planner(scenario, law)
         self.launch = LaunchPlanner(scenario.uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
 
     def plan(self, task: SortieTask) -> Sortie:
@@ -299,18 +307,80 @@ def _named(task: SortieTask, err: ValueError) -> SortieError:
     return SortieError(f"target {task.target} (cluster {task.cluster}, UAV {task.uav}): {err}")
 
 
-#: The worker process's planner (:func:`_start_worker`).
-_WORKER: SortiePlanner | None = None
+@dataclass
+class _Worker:
+    """A sortie process's state: its mission, the recovery solver built at
+    start-up, and the planner of the UGV plan it last saw (by token)."""
+
+    scenario: Scenario
+    law: RecoveryLaw
+    recovery: RecoveryPlanner
+    token: int = -1
+    planner: SortiePlanner | None = None
 
 
-def _start_worker(scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan) -> None:
+#: The worker process's state (:func:`_start_worker`).
+_WORKER: _Worker | None = None
+
+
+def _start_worker(scenario: Scenario, law: RecoveryLaw) -> None:
     global _WORKER
-    _WORKER = SortiePlanner(scenario, law, ugv)
+    _WORKER = _Worker(scenario, law, recovery_planner(scenario, law))
 
 
-def _plan_in_worker(task: SortieTask) -> Sortie:
-    assert _WORKER is not None, "the worker was not started"
-    return _WORKER.plan(task)
+def _started() -> int:
+    """A no-op task: the process is up and its recovery solver built."""
+    return mp.current_process().pid or 0
+
+
+def _plan_in_worker(token: int, ugv: UgvPlan, task: SortieTask) -> Sortie:
+    w = _WORKER
+    assert w is not None, "the worker was not started"
+    if w.planner is None or w.token != token:  # a new UGV plan: its launch solver (horizon T_f)
+        w.planner, w.token = SortiePlanner(w.scenario, w.law, ugv, recovery=w.recovery), token
+    return w.planner.plan(task)
+
+
+class SortiePool:
+    """Processes for the sorties of one mission, started before its UGV plan.
+
+    Each process imports ptr and builds the recovery solver (28) at once, so
+    that this start-up runs while the UGV problem is solved; the launch
+    solver (29), whose launch times span the UGV's ``[T0, T_f]``, is built by
+    the first sortie a process plans for a given UGV plan. Use as a context
+    manager (the processes end with it)."""
+
+    def __init__(self, scenario: Scenario, law: RecoveryLaw, workers: int) -> None:
+        self.workers = workers
+        self._tokens = 0
+        # "spawn": JAX's threads do not survive a fork.
+        self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                            initializer=_start_worker, initargs=(scenario, law))
+        for _ in range(workers):  # start them now (processes are spawned on demand)
+            self.executor.submit(_started)
+
+    def plan(self, ugv: UgvPlan, tasks: list[SortieTask], on_sortie: Callable[[Sortie], None] | None = None,
+             ) -> tuple[Sortie, ...]:
+        """Every task's sortie, in order (:func:`plan_sorties`)."""
+        self._tokens += 1
+        futures = [(task, self.executor.submit(_plan_in_worker, self._tokens, ugv, task)) for task in tasks]
+        sorties = []
+        for task, future in futures:
+            try:
+                sorties.append(future.result())
+            except ValueError as err:
+                for _, f in futures:
+                    f.cancel()
+                raise _named(task, err) from None
+            if on_sortie is not None:
+                on_sortie(sorties[-1])
+        return tuple(sorties)
+
+    def __enter__(self) -> SortiePool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
 
 
 def sortie_workers(requested: int, tasks: int) -> int:
@@ -328,15 +398,19 @@ def plan_sorties(
     ugv: UgvPlan,
     on_sortie: Callable[[Sortie], None] | None = None,
     workers: int = 1,
+    pool: SortiePool | None = None,
 ) -> tuple[Sortie, ...]:
     """Steps 3-4 of Algorithm 1 for every target: recovery, then launch.
 
     The sorties are independent given the UGV plan (:func:`sortie_tasks`):
     with ``workers > 1`` they are solved on that many processes (each builds
-    its own solvers once), with the same results as one after another.
-    ``on_sortie`` sees them in visiting order either way. A sortie that
-    cannot be planned raises :class:`SortieError` naming its target."""
+    its own solvers once), with the same results as one after another;
+    ``pool``: processes already started (:class:`SortiePool`; ``workers`` is
+    then ignored). ``on_sortie`` sees them in visiting order either way. A
+    sortie that cannot be planned raises :class:`SortieError` naming its target."""
     tasks = sortie_tasks(scenario, ugv)
+    if pool is not None:
+        return pool.plan(ugv, tasks, on_sortie)
     workers = sortie_workers(workers, len(tasks))
     sorties = []
     if workers == 1:
@@ -349,18 +423,8 @@ def plan_sorties(
             if on_sortie is not None:
                 on_sortie(sorties[-1])
         return tuple(sorties)
-    # "spawn": JAX's threads do not survive a fork.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_start_worker,
-                             initargs=(scenario, law, ugv)) as pool:
-        for task, future in [(task, pool.submit(_plan_in_worker, task)) for task in tasks]:
-            try:
-                sorties.append(future.result())
-            except ValueError as err:
-                pool.shutdown(cancel_futures=True)
-                raise _named(task, err) from None
-            if on_sortie is not None:
-                on_sortie(sorties[-1])
-    return tuple(sorties)
+    with SortiePool(scenario, law, workers) as started:
+        return started.plan(ugv, tasks, on_sortie)
 
 
 def _best_of_orders(
@@ -439,12 +503,16 @@ def plan_mission(
     if on_clusters is not None:
         on_clusters(scenario, record)
     t_c = time.perf_counter()
-    if cluster == "auto" and orders > 1:
-        scenario, layout, record, ugv = _best_of_orders(choice, law, orders, verbose, between_nodes)
-    else:
-        ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
-    t2 = time.perf_counter()
-    sorties = plan_sorties(scenario, law, ugv, on_sortie, workers=workers)
+    workers = sortie_workers(workers, sum(len(c.targets) for c in scenario.clusters))
+    with contextlib.ExitStack() as stack:
+        # The sortie processes start now and build their recovery solvers while the UGV plan runs.
+        pool = stack.enter_context(SortiePool(scenario, law, workers)) if workers > 1 else None
+        if cluster == "auto" and orders > 1:
+            scenario, layout, record, ugv = _best_of_orders(choice, law, orders, verbose, between_nodes)
+        else:
+            ugv = plan_ugv(scenario, law, verbose=verbose, between_nodes=between_nodes, layout=layout)
+        t2 = time.perf_counter()
+        sorties = plan_sorties(scenario, law, ugv, on_sortie, pool=pool)
     t3 = time.perf_counter()
     timings = {"reachable_set_s": t1 - t0, "clustering_s": t_c - t1, "ugv_s": t2 - t_c, "sorties_s": t3 - t2,
                "total_s": t3 - t0}
