@@ -10,7 +10,7 @@ from ptr.result import IterationRecord
 _COLUMNS = (
     # header, width, formatter
     ("iter", 4, lambda r: f"{r.iteration:4d}"),
-    ("", 1, lambda r: " " if r.accepted else ("x" if r.subproblem.usable else "!")),
+    ("", 1, lambda r: ("~" if r.nonmonotone else " ") if r.accepted else ("x" if r.subproblem.usable else "!")),
     ("cost", 13, lambda r: f"{r.cost:13.6e}"),
     ("defect", 9, lambda r: f"{r.defect:9.2e}"),
     ("viol", 9, lambda r: f"{r.violation:9.2e}"),
@@ -25,7 +25,8 @@ _COLUMNS = (
 )
 
 #: What the table's columns mean, printed under its header.
-LEGEND = ("x: step refused (rho below the trust region's accept threshold), !: subproblem failed; "
+LEGEND = ("x: step refused (rho below the trust region's accept threshold), ~: accepted by the non-monotone test, "
+          "!: subproblem failed; "
           "predicted: merit decrease the subproblem promised; rho = actual / predicted; soc: second-order correction")
 
 

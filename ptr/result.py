@@ -32,6 +32,8 @@ class IterationRecord:
         w_tr: the trust-region weight this iteration's subproblem used.
         corrected: the step is the second-order correction of the
             subproblem's first answer.
+        nonmonotone: the ratio test refused the step and the non-monotone
+            test accepted it (:class:`ptr.settings.TrustRegion`).
         subproblem: the (last) subproblem's status.
         t_discretize, t_update, t_solve, t_solver, t_other: seconds spent
             linearizing (and the curvature), setting the subproblem's values,
@@ -61,6 +63,7 @@ class IterationRecord:
     t_solve: float
     t_solver: float
     t_other: float
+    nonmonotone: bool = False
 
     @property
     def t_total(self) -> float:

@@ -72,6 +72,20 @@ class TrustRegion:
     which removes the step's own second-order defect; the corrected step is
     kept if it scores better.
 
+    A step the ratio test refuses is still accepted, as if its ratio were
+    below ``shrink`` (the weight grows by ``factor``), when it is
+    *non-monotone acceptable* (Toint's non-monotone trust region): measured
+    from the worst merit of the current reference and the ``memory`` before
+    it, its ratio is at least ``shrink``, and it meets its linearization
+    (virtual control and buffers within ``tol_virtual``: a step that leans
+    on them is moving away from feasibility, which a non-monotone test must
+    not excuse). Near a solution the l1 merit charges
+    every step for the second-order defects it leaves, a few times its
+    predicted decrease in long flat valleys; the worse references of the
+    last few iterations absorb that noise where the monotone test turns the
+    step down and stiffens the trust region. ``memory = 0`` is the monotone
+    test.
+
     Attributes:
         w_tr: the starting weight of the soft trust region
             ``w_tr * ||z_hat - z_hat_ref||_M^2`` (:mod:`ptr.curvature` says
@@ -82,6 +96,8 @@ class TrustRegion:
             ``w_tr_max`` ends the solve as ``Status.STALLED``.
         second_order_correction: try the corrected step (one more convex solve).
         metric: how the trust region measures a step (:class:`TrustMetric`).
+        memory: earlier references the non-monotone test looks back over
+            (0: the monotone test).
     """
 
     w_tr: float = 1e-2
@@ -93,6 +109,7 @@ class TrustRegion:
     w_tr_max: float = 1e6
     second_order_correction: bool = True
     metric: TrustMetric = TrustMetric.DYNAMICS
+    memory: int = 5
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):
@@ -115,6 +132,8 @@ class TrustRegion:
                 "TrustRegion thresholds must satisfy 0 <= accept < shrink < grow < 1, got "
                 f"{self.accept}, {self.shrink}, {self.grow}"
             )
+        if not isinstance(self.memory, int) or isinstance(self.memory, bool) or self.memory < 0:
+            raise ValueError(f"TrustRegion.memory must be an int >= 0, got {self.memory!r}")
         if not isinstance(self.second_order_correction, bool):
             raise ValueError(
                 f"TrustRegion.second_order_correction must be a bool, got {self.second_order_correction!r}"
@@ -140,6 +159,16 @@ class TrustRegion:
                 return True, max(w_tr / self.factor, self.w_tr_min), curvature
             return True, w_tr, max(curvature / self.factor, CURVATURE_WEIGHT_MIN)
         return True, w_tr, curvature
+
+    def nonmonotone(self, rho_worst: float, w_tr: float) -> tuple[bool, float, float]:
+        """``(accepted, next weight, next curvature weight)`` for a step the
+        ratio test refused, given its ratio ``rho_worst`` measured from the
+        worst of the current reference and the ``memory`` before it (the
+        caller checks that it meets its linearization): accepted when ``rho_worst >= shrink``, with
+        the weight of a poor step."""
+        if self.memory > 0 and rho_worst >= self.shrink:
+            return True, min(w_tr * self.factor, self.w_tr_max), 1.0
+        return False, min(w_tr * self.factor**2, self.w_tr_max), 1.0
 
     def wants_correction(self, rho: float) -> bool:
         """Whether a step of ratio ``rho`` is worth a second-order correction."""

@@ -104,6 +104,8 @@ class PTRState(NamedTuple):
         last_issue: the latest such failure, for the final message.
         stop: set when nothing can continue the solve (an infeasible convex
             part, a linearization outside its sampled structure).
+        recent: ``(cost, infeas)`` of the references before this one, latest
+            first, at most ``TrustRegion.memory`` (the non-monotone test's).
     """
 
     ref: Guess
@@ -122,6 +124,7 @@ class PTRState(NamedTuple):
     last_issue: str
     stop: tuple[Status, str] | None = None
     curvature_weight: float = 1.0
+    recent: tuple[tuple[float, Infeasibility], ...] = ()
 
 
 class _Trial(NamedTuple):
@@ -356,6 +359,13 @@ class Solver:
                     trial, rho, corrected = trial2, rho2, True
                     multipliers = sub.multipliers() if self._hessian is not None else None
         accepted, w_next, kappa = rule.judge(rho, state.w_tr, state.curvature_weight)
+        nonmonotone = False
+        if (state.trusted and not accepted and not trial.problem and predicted > 0 and state.recent
+                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual):
+            worst = max(phi_ref, *(merit(c, inf, mu) for c, inf in state.recent))
+            accepted, w_next, kappa = rule.nonmonotone(
+                _ratio(worst, merit(trial.cost, trial.infeas, mu), predicted, ""), state.w_tr)
+            nonmonotone = accepted
         if not state.trusted:
             # A guess off the convex constraints is no reference to judge a step
             # from: its step is taken (unless it is not finite), and predicts nothing.
@@ -374,13 +384,16 @@ class Solver:
             vc=trial.sol.vc_max, vb=trial.sol.vb_max,
             step=max((float(np.max(np.abs(a - b))) for a, b in zip(trial.point_h, state.ref_h, strict=True)
                       if a.size), default=0.0),
-            w_tr=state.w_tr, corrected=corrected, subproblem=trial.sol.status, **timer.split(trial.sol.solver_time),
+            w_tr=state.w_tr, corrected=corrected, subproblem=trial.sol.status, nonmonotone=nonmonotone,
+            **timer.split(trial.sol.solver_time),
         )
         if trial.problem:
             state = state._replace(failures=state.failures + 1, last_issue=trial.problem)
         if not accepted:
             return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa), record
+        recent = ((state.cost, state.infeas), *state.recent)[:rule.memory] if state.trusted else ()
         return PTRState(
+            recent=recent,
             ref=trial.point, ref_h=trial.point_h, model=trial.model, cost=trial.cost, infeas=trial.infeas,
             extra=trial.sol.extra, multipliers=multipliers, w_tr=w_next, cost_scale=state.cost_scale,
             iteration=state.iteration + 1, accepted=state.accepted + 1, trusted=True, failures=0, last_issue="",

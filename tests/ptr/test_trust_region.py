@@ -39,6 +39,14 @@ def test_curvature_is_relaxed_only_at_the_least_weight_and_restored_by_a_poor_st
     assert RULE.judge(-1.0, 0.25, 0.5)[2] == 1.0
 
 
+def test_the_non_monotone_test_accepts_at_shrink_with_the_weight_of_a_poor_step() -> None:
+    assert RULE.nonmonotone(0.25, 1.0) == (True, 2.0, 1.0)  # accepted as a poor step: stiffen by factor
+    assert RULE.nonmonotone(0.24, 1.0) == (False, 4.0, 1.0)  # refused: as the ratio test refuses
+    assert RULE.nonmonotone(float("nan"), 1.0)[0] is False
+    assert RULE.nonmonotone(1.0, 8.0) == (True, 8.0, 1.0)  # clamped above
+    assert dataclasses.replace(RULE, memory=0).nonmonotone(1.0, 1.0)[0] is False  # memory 0: the monotone test
+
+
 def test_second_order_correction_is_tried_below_grow_only() -> None:
     assert RULE.wants_correction(0.5) and RULE.wants_correction(float("nan"))
     assert not RULE.wants_correction(0.75)
@@ -54,6 +62,8 @@ def test_second_order_correction_is_tried_below_grow_only() -> None:
         ({"accept": 0.5, "shrink": 0.25}, r"0 <= accept < shrink < grow < 1"),
         ({"grow": 1.5}, r"0 <= accept < shrink < grow < 1"),
         ({"second_order_correction": 1}, r"second_order_correction must be a bool"),
+        ({"memory": -1}, r"TrustRegion.memory must be an int >= 0, got -1"),
+        ({"memory": 2.0}, r"TrustRegion.memory must be an int >= 0, got 2.0"),
     ],
 )
 def test_trust_region_rejects_bad_values(kw: dict, pattern: str) -> None:
@@ -61,24 +71,52 @@ def test_trust_region_rejects_bad_values(kw: dict, pattern: str) -> None:
         ptr.TrustRegion(**kw)
 
 
-def test_every_accepted_step_decreases_the_true_merit_and_refusals_keep_the_reference() -> None:
-    """On the unicycle around obstacles: each accepted step (after the first,
-    which leaves a guess off the convex constraints) lowered the nonlinear merit
-    function; each refused one had rho below the threshold, and the next
-    iteration's subproblem was solved about the same reference with a stiffer
-    weight."""
+@pytest.mark.parametrize("memory", [0, ptr.TrustRegion().memory])
+def test_every_accepted_step_decreases_the_true_merit_and_refusals_keep_the_reference(memory: int) -> None:
+    """On the unicycle around obstacles: each step the ratio test accepted
+    (after the first, which leaves a guess off the convex constraints)
+    lowered the nonlinear merit function; each one it refused had rho below
+    the threshold, and was either taken by the non-monotone test (never with
+    ``memory = 0``; only a step that met its linearization, and the weight
+    stiffened as for a poor step) or refused, the next subproblem being
+    solved about the same reference with a stiffer weight."""
     problem = ptr.get("unicycle_obstacles")()
-    solver = ptr.Solver(problem, ptr.Settings(verbose=False))
+    rule = ptr.TrustRegion(memory=memory)
+    solver = ptr.Solver(problem, ptr.Settings(trust_region=rule, verbose=False))
     result = solver.solve()
     assert result.converged, result.message
-    rule = solver.settings.trust_region
+    settings = solver.settings
     for before, after in zip(result.history, result.history[1:], strict=False):
-        if before.accepted and np.isfinite(before.rho):
+        if before.accepted and not before.nonmonotone and np.isfinite(before.rho):
             assert before.actual > 0 and before.rho >= rule.accept
+        if before.nonmonotone:
+            assert memory > 0 and before.accepted and not before.rho >= rule.accept
+            assert before.vc <= settings.tol_virtual and before.vb <= settings.tol_virtual
+            assert after.w_tr == pytest.approx(min(before.w_tr * rule.factor, rule.w_tr_max))
         if not before.accepted:
             assert not before.rho >= rule.accept
             assert after.w_tr == pytest.approx(min(before.w_tr * rule.factor**2, rule.w_tr_max))
     assert result.accepted == sum(r.accepted for r in result.history)
+
+
+def test_the_non_monotone_test_takes_refused_steps_in_a_flat_valley_and_keeps_the_optimum() -> None:
+    """Dubins' car (problems/zoo.py): the monotone test refuses steps whose
+    merit rose by a few times their predicted decrease; the default rule takes
+    some of them (marked in the history) and reaches the same certified
+    optimum in fewer iterations; ``memory = 0`` takes none."""
+    from problems.zoo import by_name
+
+    case = by_name("dubins_car")
+    solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
+    default = solver.solve()
+    monotone = solver.solve(settings=dataclasses.replace(solver.settings,
+                                                         trust_region=ptr.TrustRegion(memory=0)))
+    assert default.converged and monotone.converged
+    assert any(r.nonmonotone for r in default.history)
+    assert not any(r.nonmonotone for r in monotone.history)
+    for result in (default, monotone):
+        assert case.relative_error(result.cost) < 1e-6
+    assert default.iterations < monotone.iterations
 
 
 @pytest.mark.parametrize("w_tr", [1e-4, 1e-2, 1.0, 100.0])
