@@ -18,7 +18,9 @@ run for a warm cache), and reports per build, in seconds:
 - ``total``: the whole ``ptr.Solver(...)``;
 - ``path_traces``: how many times the UGV's path integration
   (``keep_out.path_points``, shared by the keep-outs and the rendezvous-path
-  constraints) was traced in the build: a count of Python calls, each one a trace.
+  constraints) was traced in the build (its Python calls on JAX tracers), and
+  ``path_eager``: how many times it ran outside a trace (the constraints'
+  output sizes, evaluated once each; and abstract evaluations).
 
 ``--solve`` then solves with the last solver and prints T_f and the iterations.
 The timings are wall-clock on a shared machine: compare two trees by ratios from
@@ -76,17 +78,20 @@ def build_problem(scenario_path: Path):
 
 def time_build(problem) -> tuple[Any, dict[str, float]]:
     """``ptr.Solver(problem, UGV_SETTINGS)`` with its parts timed (module docstring)."""
+    import jax
+
     import ptr
     import ptr.solver as solver_module
     from problems.monitoring import keep_out, rendezvous_path
     from problems.monitoring.ugv import UGV_SETTINGS
 
     log: dict[str, float] = {}
-    calls = [0]
+    calls = {"path_traces": 0, "path_eager": 0}
     originals = (solver_module.make_model, solver_module.make_lagrangian_hessian, keep_out.path_points)
 
     def counted_path_points(*args: Any, **kwargs: Any) -> Any:
-        calls[0] += 1
+        traced = any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(args))
+        calls["path_traces" if traced else "path_eager"] += 1
         return originals[2](*args, **kwargs)
 
     solver_module.make_model = lambda *a, **k: _Timed(originals[0](*a, **k), "model", log)
@@ -100,12 +105,12 @@ def time_build(problem) -> tuple[Any, dict[str, float]]:
         solver_module.make_model, solver_module.make_lagrangian_hessian = originals[:2]
         keep_out.path_points = rendezvous_path.path_points = originals[2]
     log.update(solver.compile_times)
-    log["path_traces"] = calls[0]
+    log.update(calls)
     return solver, log
 
 
 COLUMNS = ("model_trace", "model_compile", "curvature_trace", "curvature_compile", "jit", "cvxpy", "total",
-           "path_traces")
+           "path_traces", "path_eager")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(args.repeats):
         solver, log = time_build(problem)
         rows.append(log)
-        print(f"{i:5d} " + " ".join(f"{log.get(c, float('nan')):17.2f}" if c != "path_traces"
+        print(f"{i:5d} " + " ".join(f"{log.get(c, float('nan')):17.2f}" if not c.startswith("path")
                                      else f"{log[c]:17d}" for c in COLUMNS))
     out: dict[str, Any] = {"scenario": str(args.scenario), "builds": rows}
     if args.solve and solver is not None:

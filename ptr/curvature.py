@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ptr.integrate import foh_flow, foh_flow_points
+from ptr.linearize import KernelFamily, kernel_families
 from ptr.problem import Problem
 from ptr.scaling import AffineScaling
 
@@ -129,10 +130,16 @@ def make_lagrangian_hessian(
     cons = problem.nonconvex_constraints
     # Constraints inside the intervals, grouped by their number of points (0:
     # per interval) and their intervals: one integration to the points per group.
+    # Constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`): one
+    # group per family, whatever their intervals, the kernel traced once.
+    families = kernel_families(problem)
+    in_family = {i: f for f, family in enumerate(families) for i in family.members}
     groups: dict[tuple, list[int]] = {}
     for i, con in enumerate(cons):
         idx = tuple(int(k) for k in problem.interval_indices(con))
-        if idx and (con.per_interval or con.between_nodes > 0):
+        if i in in_family:
+            groups.setdefault(("family", in_family[i]), []).append(i)
+        elif idx and (con.per_interval or con.between_nodes > 0):
             groups.setdefault((0 if con.per_interval else con.between_nodes, idx), []).append(i)
     cost_masks = []
     for cost in problem.nonconvex_costs:
@@ -195,6 +202,48 @@ def make_lagrangian_hessian(
         Hw = jax.vmap(hess(gw))(w, tuple(y.reshape(M, -1) for y in ys))  # [M, nx + nu, nx + nu]
         return embed(jnp.einsum("pia,pij,pjb->ab", W, Hw, W), pos)
 
+    def family_columns(family: KernelFamily) -> tuple[np.ndarray, np.ndarray]:
+        """Per row of ``family`` (one member's interval), its own columns
+        padded to the family's widest: ``pos`` into the ``[a, a]`` block (out
+        of range on the padding) and ``cols`` into the packed row extended by
+        as many unused slots."""
+        own = [positions(i) for i in family.members]
+        width = max(pos.size for pos in own)
+        nz, a = int(Dz.shape[0]), len(at)
+        pos_rows, col_rows = [], []
+        for idx, pos in zip(family.intervals, own, strict=True):
+            pad = width - pos.size
+            padded_cols = np.concatenate([np.asarray(interval_columns, int)[pos], nz + np.arange(pad)])
+            pos_rows.append(np.broadcast_to(np.concatenate([pos, np.full(pad, a)]), (idx.size, width)))
+            col_rows.append(np.broadcast_to(padded_cols, (idx.size, width)))
+        return np.concatenate(pos_rows).astype(int), np.concatenate(col_rows).astype(int)
+
+    family_cols = [family_columns(family) for family in families]
+    family_scales = [jnp.asarray(np.concatenate([np.full(idx.size, float(cons[i].scale)) for i, idx in
+                                                 zip(family.members, family.intervals, strict=True)]))
+                     for family in families]
+
+    def family_multipliers(family: KernelFamily, y_between: tuple) -> jax.Array:
+        """``[R, width]``: per row of ``family``, its member's multipliers on
+        the kernel's outputs that are the member's (zero on the others)."""
+        return jnp.concatenate([jnp.zeros((idx.size, family.width)).at[:, r].set(y_between[i][idx])
+                                for i, idx, r in zip(family.members, family.intervals, family.rows, strict=True)])
+
+    def family_hessian(family: KernelFamily, z: jax.Array, d: Any, y_row: jax.Array, scale: jax.Array,
+                       pos: jax.Array, cols: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+        """The exact block of one member of ``family`` on one interval (its
+        own columns ``cols``, padded with unused ones), embedded at ``pos``."""
+        zx = jnp.concatenate([z, jnp.zeros(cols.shape[0], z.dtype)])
+
+        def g(za):
+            zz = zx.at[cols].set(za)[:z.shape[0]]
+            value = family.kernel(d, zz[:nx], zz[nx:nx + nu], zz[nx + nu:nx + 2 * nu], zz[nx + 2 * nu],
+                                  zz[nx + 2 * nu + 1:], c)
+            return jnp.sum(y_row * jnp.atleast_1d(value).reshape(-1)) / scale
+
+        a = len(at)
+        return jnp.zeros((a, a), z.dtype).at[pos[:, None], pos[None, :]].set(hess(g)(zx[cols]), mode="drop")
+
     def node_lagrangian(za: jax.Array, z0: jax.Array, y_nodes: tuple, k: jax.Array,
                         c: Mapping[str, Any]) -> jax.Array:
         z = z0.at[na].set(za)
@@ -224,6 +273,17 @@ def make_lagrangian_hessian(
             interval = jax.vmap(h_dynamics)(Z, y.dynamics)
             # Each group of constraints on the intervals where it is imposed only.
             for (M, idx), members in groups.items():
+                if M == "family":
+                    family, (pos, cols) = families[idx], family_cols[idx]
+                    if not pos.shape[1]:
+                        continue
+                    blocks = jax.vmap(lambda z, d, yy, sc, pos, cols, family=family: family_hessian(
+                        family, z, d, yy, sc, pos, cols, c))(
+                            Z[family.all_intervals], jax.tree_util.tree_map(jnp.asarray, family.data),
+                            family_multipliers(family, tuple(y.between)), family_scales[idx], jnp.asarray(pos),
+                            jnp.asarray(cols))
+                    interval = interval.at[family.all_intervals].add(blocks)
+                    continue
                 rows = np.asarray(idx)
                 blocks = jax.vmap(lambda z, ys, M=M, members=members: group_hessian(M, members, z, ys, c))(
                     Z[rows], tuple(y.between[i][rows] for i in members))

@@ -17,7 +17,9 @@ Row layouts (matching :mod:`ptr.subproblem`):
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import jax
@@ -28,6 +30,111 @@ from ptr.discretize import discretize
 from ptr.integrate import foh_flow_points
 from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
 from ptr.scaling import AffineScaling
+
+
+@dataclass(frozen=True, eq=False)
+class SharedKernel:
+    """A ``per_interval`` constraint function that is one of a family sharing
+    one kernel: ``fn(x_k, u_k, u_next, s_k, p, c) = kernel(data, x_k, u_k,
+    u_next, s_k, p, c)[rows]`` (the kernel's outputs flattened; ``rows``
+    ``None``: all of them).
+
+    Constraints whose ``fn`` are ``SharedKernel`` of one ``kernel`` (the same
+    object) with ``data`` of one structure and shapes form a family
+    (:func:`kernel_families`): the model and the Hessian of the Lagrangian
+    (:mod:`ptr.curvature`) trace the kernel once for the whole family,
+    vmapped over the intervals of all its members with each interval's
+    ``data``, instead of once per constraint. Members of different sizes (a
+    cluster's targets) pad ``data`` to one shape and keep their own outputs
+    by ``rows``. Called directly, it is the member's function like any other.
+
+    Attributes:
+        kernel: ``(data, x_k, u_k, u_next, s_k, p, c) -> values`` in jax.numpy.
+        data: a pytree of arrays, this member's (not differentiated).
+        rows: indices into the kernel's flattened outputs.
+    """
+
+    kernel: Callable[..., jax.Array]
+    data: Any
+    rows: np.ndarray | None = None
+
+    def __call__(self, x_k: jax.Array, u_k: jax.Array, u_next: jax.Array, s_k: jax.Array, p: jax.Array,
+                 c: Mapping[str, Any]) -> jax.Array:
+        args = (x_k, u_k, u_next, s_k, p, c)
+        if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(args)):
+            out = _kernel_values(self.kernel, self.data, *args)
+        else:  # outside a trace: compiled once per kernel and shapes, not run op by op for every member
+            out = _compiled_kernel(self.kernel)(self.data, *args)
+        return out if self.rows is None else out[self.rows]
+
+
+def _kernel_values(kernel: Callable[..., jax.Array], data: Any, *args: Any) -> jax.Array:
+    return jnp.atleast_1d(jnp.asarray(kernel(data, *args), dtype=jnp.float64)).reshape(-1)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_kernel(kernel: Callable[..., jax.Array]) -> Callable[..., jax.Array]:
+    """``(data, x_k, u_k, u_next, s_k, p, c) -> values``: ``kernel`` jitted (its flattened outputs)."""
+    return jax.jit(functools.partial(_kernel_values, kernel))
+
+
+class KernelFamily(NamedTuple):
+    """``per_interval`` constraints sharing one kernel (:class:`SharedKernel`).
+
+    Attributes:
+        kernel: the shared kernel.
+        members: the constraints' indices in ``problem.nonconvex_constraints``.
+        intervals: per member, the intervals where it is imposed.
+        data: the members' data stacked per interval, in the order of
+            ``intervals`` (leaves ``[R, ...]``, ``R`` their total count).
+        rows: per member, its indices into the kernel's outputs.
+        width: the kernel's number of outputs.
+    """
+
+    kernel: Callable[..., jax.Array]
+    members: tuple[int, ...]
+    intervals: tuple[np.ndarray, ...]
+    data: Any
+    rows: tuple[np.ndarray, ...]
+    width: int
+
+    @property
+    def all_intervals(self) -> np.ndarray:
+        """The members' intervals end to end (one row of ``data`` each)."""
+        return np.concatenate(self.intervals)
+
+
+def kernel_families(problem: Problem) -> list[KernelFamily]:
+    """The families of ``problem``'s ``per_interval`` constraints whose ``fn``
+    are :class:`SharedKernel` (one per kernel and data shape, in the order of
+    their first member; a constraint imposed on no interval joins none)."""
+    keyed: dict[tuple, list[int]] = {}
+    for i, con in enumerate(problem.nonconvex_constraints):
+        fn = con.fn
+        if not (con.per_interval and isinstance(fn, SharedKernel) and problem.interval_indices(con).size):
+            continue
+        leaves, tree = jax.tree_util.tree_flatten(fn.data)
+        shapes = tuple((np.shape(leaf), np.asarray(leaf).dtype.str) for leaf in leaves)
+        keyed.setdefault((id(fn.kernel), tree, shapes), []).append(i)
+    nx, nu, n_p = problem.nx, problem.nu, problem.n_params
+    families = []
+    for members in keyed.values():
+        cons = [problem.nonconvex_constraints[i] for i in members]
+        intervals = tuple(np.asarray(problem.interval_indices(con), int) for con in cons)
+        kernel, f64 = cons[0].fn.kernel, jnp.float64
+        shape = _compiled_kernel(kernel).eval_shape(
+            cons[0].fn.data, jnp.zeros(nx, f64), jnp.zeros(nu, f64), jnp.zeros(nu, f64), jnp.zeros((), f64),
+            jnp.zeros(n_p, f64), {k: jnp.asarray(v) for k, v in problem.constant_values().items()})
+        width = int(np.prod(shape.shape))
+        data = jax.tree_util.tree_map(
+            lambda *leaves, intervals=intervals: np.concatenate(
+                [np.broadcast_to(np.asarray(leaf), (idx.size, *np.shape(leaf))) for leaf, idx in
+                 zip(leaves, intervals, strict=True)]),
+            *(con.fn.data for con in cons))
+        rows = tuple(np.arange(width) if con.fn.rows is None else np.asarray(con.fn.rows, int).reshape(-1)
+                     for con in cons)
+        families.append(KernelFamily(kernel, tuple(members), intervals, data, rows, width))
+    return families
 
 
 class LinearizedFunction(NamedTuple):
@@ -174,6 +281,41 @@ def _linearize_between(
     return LinearizedFunction(value.reshape(n * mm), coeff.reshape(n * mm, -1), offset.reshape(n * mm))
 
 
+def _linearize_family(
+    problem: Problem,
+    family: KernelFamily,
+    Z: jax.Array,
+    Z_hat: jax.Array,
+    Dz: jax.Array,
+    c: Mapping[str, Any],
+) -> dict[int, LinearizedFunction]:
+    """:func:`_linearize_between` for every member of ``family`` at once: the
+    kernel traced once, vmapped over all the members' intervals with each
+    interval's data; each member then keeps its own intervals and outputs."""
+    nx, nu = problem.nx, problem.nu
+
+    def packed(z: jax.Array, d: Any) -> jax.Array:
+        x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
+        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
+        return _kernel_values(family.kernel, d, x_k, u_k, u_next, s_k, p_, c)
+
+    rows = family.all_intervals
+    data = jax.tree_util.tree_map(jnp.asarray, family.data)
+    value_all = jax.vmap(packed)(Z[rows], data)  # [R, width]
+    jac_all = jax.vmap(jax.jacfwd(packed))(Z[rows], data)  # [R, width, nz]
+    out, start = {}, 0
+    for i, idx, r in zip(family.members, family.intervals, family.rows, strict=True):
+        scale = problem.nonconvex_constraints[i].scale
+        value = value_all[start : start + idx.size][:, r] / scale
+        jac = jac_all[start : start + idx.size][:, r] / scale
+        start += idx.size
+        coeff = jac * Dz[None, None, :]
+        offset = value - jnp.einsum("kmj,kj->km", coeff, Z_hat[idx])
+        n, mm = value.shape
+        out[i] = LinearizedFunction(value.reshape(n * mm), coeff.reshape(n * mm, -1), offset.reshape(n * mm))
+    return out
+
+
 def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Callable[..., Model]:
     """A jitted ``(X, U, s, p, c) -> Model`` for ``problem`` (physical units in)."""
     nx, nu, N = problem.nx, problem.nu, problem.N
@@ -198,6 +340,8 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
     con_fns = [_node_function(con) for con in problem.nonconvex_constraints]
     cost_fns = [_node_function(cost) for cost in problem.nonconvex_costs]
     con_scales = [float(con.scale) for con in problem.nonconvex_constraints]
+    families = kernel_families(problem)
+    in_family = {i for family in families for i in family.members}
 
     def run(X: jax.Array, U: jax.Array, s: jax.Array, p: jax.Array, c: Mapping[str, Any]) -> Model:
         disc = discretize(problem.dynamics, X, U, s, p, c, substeps)
@@ -218,14 +362,21 @@ def make_model(problem: Problem, scaling: AffineScaling, substeps: int) -> Calla
             M: _interior_states(problem, Z, c, substeps, M)
             for M in sorted({con.between_nodes for con in problem.nonconvex_constraints if con.between_nodes > 0})
         }
+        # Constraints sharing a kernel: one trace per family.
+        shared: dict[int, LinearizedFunction] = {}
+        for family in families:
+            shared.update(_linearize_family(problem, family, Z, Z_hat, Dz, c))
         interval_constraints = tuple(
-            _linearize_between(
+            shared[i]
+            if i in in_family
+            else _linearize_between(
                 problem, con, fn, Z[idx], Z_hat[idx], Dz, c,
                 None if con.per_interval else tuple(a[idx] for a in interior[con.between_nodes]),
             )
             if con.on_intervals > 0 and idx.size
             else LinearizedFunction(jnp.zeros(0), jnp.zeros((0, Z.shape[1])), jnp.zeros(0))
-            for con, fn, idx in zip(problem.nonconvex_constraints, con_fns, con_intervals, strict=True)
+            for i, (con, fn, idx) in enumerate(zip(problem.nonconvex_constraints, con_fns, con_intervals,
+                                                   strict=True))
         )
         costs = tuple(
             _linearize_nodes(fn, Zn[idx], Zn_hat[idx], Dn, nx, nu, c, 1.0)

@@ -30,11 +30,14 @@ proof for every plan.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import jax.numpy as jnp
 import numpy as np
 
 import ptr
 from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds
+from ptr.linearize import SharedKernel
 
 #: Relative margin of the level the path points keep (RK4 against the exact flow, the solver's tolerances).
 RENDEZVOUS_PATH_MARGIN = 1e-4
@@ -61,6 +64,54 @@ def point_deviations(e):
     return 0.5 * (left + right + jnp.sqrt((left - right) ** 2 + _EPS_E**2))
 
 
+def rendezvous_path_constraints(
+    windows: Sequence[tuple[str, np.ndarray, np.ndarray, tuple[int, int]]],
+    Pc: np.ndarray,
+    Pe_n: np.ndarray,
+    wheelbase: float,
+    chords: int,
+    margin: float = RENDEZVOUS_PATH_MARGIN,
+) -> tuple[ptr.NonconvexConstraint, ...]:
+    """One constraint per cluster, the rows of the module docstring on every
+    interval of its window: ``windows`` holds per cluster ``(name, targets[n,
+    2], target_ids, (k1, k2))``, ``target_ids`` indexing the parameters ``p``
+    (``gamma_e / gamma_max``) and ``(k1, k2)`` the window's node indices;
+    ``Pc`` and ``Pe_n = P_e / gamma_max`` the position blocks. Values ``<=
+    0``: ``[2, n, C + 1]`` flattened (the ``P_c`` rows, then the ``P_e``
+    rows), O(1).
+
+    The clusters share one kernel (:class:`ptr.linearize.SharedKernel`), their
+    targets padded to the largest cluster's count (with copies of their first
+    target, whose rows are dropped), so that the solver traces the path's
+    integration and its derivatives once for all windows, not once per cluster."""
+    n_max = max(len(np.asarray(ids).reshape(-1)) for _, _, ids, _ in windows)
+    Qs = jnp.asarray(np.stack([Pc, Pe_n]))  # [2, 2, 2]
+    sigma = jnp.asarray([_lipschitz(Pc), _lipschitz(Pe_n)])  # [2]
+    keep = 1.0 - margin
+
+    def kernel(data, x_k, u_k, u_next, s_k, p, c):
+        q, ids = data  # [n_max, 2], [n_max]
+        pts = path_points(x_k, u_k, u_next, s_k, chords, wheelbase)[:, :2]  # [C + 1, 2]
+        length, kappa = piece_bounds(x_k[3], u_k[0], u_next[0], u_k[1], u_next[1], s_k, chords, wheelbase, jnp)
+        e = point_deviations(CHORD_DEVIATION * length**2 * kappa)  # [C + 1] metres
+        d = pts[None, :, :] - q[:, None, :]  # [n_max, C + 1, 2]
+        r = jnp.sqrt(jnp.einsum("npi,sij,npj->snp", d, Qs, d) + _EPS_R**2)  # [2, n_max, C + 1]
+        levels = jnp.stack([jnp.ones(ids.shape[0]), p[ids]])  # [2, n_max]
+        return ((r + sigma[:, None, None] * e[None, None, :]) ** 2 - keep * levels[:, :, None]).reshape(-1)
+
+    out = []
+    for name, targets, target_ids, (k1, k2) in windows:
+        q = np.asarray(targets, float).reshape(-1, 2)
+        ids = np.asarray(target_ids, int).reshape(-1)
+        n = ids.size
+        q_pad = np.concatenate([q, np.repeat(q[:1], n_max - n, axis=0)])
+        ids_pad = np.concatenate([ids, np.repeat(ids[:1], n_max - n)])
+        rows = np.arange(2 * n_max * (chords + 1)).reshape(2, n_max, chords + 1)[:, :n].reshape(-1)
+        fn = SharedKernel(kernel, (q_pad, ids_pad), rows)
+        out.append(ptr.NonconvexConstraint(name=name, fn=fn, nodes=list(range(k1, k2 + 1)), per_interval=True))
+    return tuple(out)
+
+
 def rendezvous_path_constraint(
     name: str,
     targets: np.ndarray,
@@ -73,27 +124,9 @@ def rendezvous_path_constraint(
     margin: float = RENDEZVOUS_PATH_MARGIN,
 ) -> ptr.NonconvexConstraint:
     """The rows of the module docstring on every interval of ``window``
-    (node indices ``(k1, k2)``) for one cluster: ``targets[n, 2]`` with
-    indices ``target_ids`` into the parameters ``p`` (``gamma_e / gamma_max``),
-    ``Pc`` and ``Pe_n = P_e / gamma_max`` the position blocks. Values ``<= 0``:
-    ``[2, n, C + 1]`` flattened (the ``P_c`` rows, then the ``P_e`` rows), O(1)."""
-    q = jnp.asarray(np.asarray(targets, float).reshape(-1, 2))
-    ids = np.asarray(target_ids, int)
-    Qs = jnp.asarray(np.stack([Pc, Pe_n]))  # [2, 2, 2]
-    sigma = jnp.asarray([_lipschitz(Pc), _lipschitz(Pe_n)])  # [2]
-    keep = 1.0 - margin
-
-    def fn(x_k, u_k, u_next, s_k, p, c):
-        pts = path_points(x_k, u_k, u_next, s_k, chords, wheelbase)[:, :2]  # [C + 1, 2]
-        length, kappa = piece_bounds(x_k[3], u_k[0], u_next[0], u_k[1], u_next[1], s_k, chords, wheelbase, jnp)
-        e = point_deviations(CHORD_DEVIATION * length**2 * kappa)  # [C + 1] metres
-        d = pts[None, :, :] - q[:, None, :]  # [n, C + 1, 2]
-        r = jnp.sqrt(jnp.einsum("npi,sij,npj->snp", d, Qs, d) + _EPS_R**2)  # [2, n, C + 1]
-        levels = jnp.stack([jnp.ones(ids.size), p[ids]])  # [2, n]
-        return ((r + sigma[:, None, None] * e[None, None, :]) ** 2 - keep * levels[:, :, None]).reshape(-1)
-
-    k1, k2 = window
-    return ptr.NonconvexConstraint(name=name, fn=fn, nodes=list(range(k1, k2 + 1)), per_interval=True)
+    (node indices ``(k1, k2)``) for one cluster (:func:`rendezvous_path_constraints` for one)."""
+    return rendezvous_path_constraints([(name, targets, target_ids, window)], Pc, Pe_n, wheelbase, chords,
+                                       margin)[0]
 
 
 def path_levels(

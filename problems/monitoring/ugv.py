@@ -67,7 +67,7 @@ import numpy as np
 import ptr
 from problems.monitoring.keep_out import keep_out_constraint
 from problems.monitoring.reachable import RecoveryLaw
-from problems.monitoring.rendezvous_path import WINDOW_CHORDS, rendezvous_path_constraint
+from problems.monitoring.rendezvous_path import WINDOW_CHORDS, rendezvous_path_constraints
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows, drive_guess, polyline_guess
 
@@ -373,11 +373,11 @@ def ugv_problem(
             ),
         )
         if rendezvous == "chords":
-            continuous += tuple(
-                rendezvous_path_constraint(f"rendezvous_{c.index}", c.targets, c.target_ids, Pc, Pe_n, window,
-                                           L_wb, WINDOW_CHORDS)
-                for c, window in zip(scenario.clusters, layout.windows, strict=True)
-            )
+            # One kernel for every window, traced once (not once per cluster).
+            continuous += rendezvous_path_constraints(
+                [(f"rendezvous_{c.index}", c.targets, c.target_ids, window)
+                 for c, window in zip(scenario.clusters, layout.windows, strict=True)],
+                Pc, Pe_n, L_wb, WINDOW_CHORDS)
         else:
             continuous += tuple(
                 ptr.NonconvexConstraint(
