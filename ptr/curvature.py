@@ -19,7 +19,10 @@ differentiated. The dynamics' and the node functions' blocks are exact; a
 constraint imposed at points inside an interval contributes its Gauss-Newton
 part ``W^T (y . d2g/dw2) W``, ``W`` the sensitivities of the state and input
 at its points (the flow's own curvature weighted by the constraint's slope is
-left out: it would cost a second derivative of the flow per point). Each block is
+left out: it would cost a second derivative of the flow per point).
+Constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`, e.g. one
+rendezvous-path constraint per window) are differentiated as one function,
+vmapped over all their intervals, so that it is traced once. Each block is
 projected onto the positive semidefinite cone (negative eigenvalues set to
 zero) and factored, ``H_k+ = R_k^T R_k``, so that the subproblem adds
 ``0.5 ||R_k (z_hat_k - z_hat_ref_k)||^2``: convex, DPP, compiled once like the
@@ -129,8 +132,8 @@ def make_lagrangian_hessian(
     ia, na = jnp.asarray(interval_columns), jnp.asarray(node_columns)
     cons = problem.nonconvex_constraints
     # Constraints inside the intervals, grouped by their number of points (0:
-    # per interval) and their intervals: one integration to the points per group.
-    # Constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`): one
+    # per interval) and their intervals: one integration to the points per group;
+    # constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`): one
     # group per family, whatever their intervals, the kernel traced once.
     families = kernel_families(problem)
     in_family = {i: f for f, family in enumerate(families) for i in family.members}
@@ -236,10 +239,7 @@ def make_lagrangian_hessian(
         zx = jnp.concatenate([z, jnp.zeros(cols.shape[0], z.dtype)])
 
         def g(za):
-            zz = zx.at[cols].set(za)[:z.shape[0]]
-            value = family.kernel(d, zz[:nx], zz[nx:nx + nu], zz[nx + nu:nx + 2 * nu], zz[nx + 2 * nu],
-                                  zz[nx + 2 * nu + 1:], c)
-            return jnp.sum(y_row * jnp.atleast_1d(value).reshape(-1)) / scale
+            return jnp.sum(y_row * family.values(d, zx.at[cols].set(za)[:z.shape[0]], nx, nu, c)) / scale
 
         a = len(at)
         return jnp.zeros((a, a), z.dtype).at[pos[:, None], pos[None, :]].set(hess(g)(zx[cols]), mode="drop")
@@ -272,18 +272,18 @@ def make_lagrangian_hessian(
         if ia.size:
             interval = jax.vmap(h_dynamics)(Z, y.dynamics)
             # Each group of constraints on the intervals where it is imposed only.
-            for (M, idx), members in groups.items():
-                if M == "family":
-                    family, (pos, cols) = families[idx], family_cols[idx]
-                    if not pos.shape[1]:
-                        continue
-                    blocks = jax.vmap(lambda z, d, yy, sc, pos, cols, family=family: family_hessian(
-                        family, z, d, yy, sc, pos, cols, c))(
-                            Z[family.all_intervals], jax.tree_util.tree_map(jnp.asarray, family.data),
-                            family_multipliers(family, tuple(y.between)), family_scales[idx], jnp.asarray(pos),
-                            jnp.asarray(cols))
-                    interval = interval.at[family.all_intervals].add(blocks)
+            for key, members in groups.items():
+                if key[0] == "family":  # all its members at once, on all their intervals
+                    family, (pos, cols) = families[key[1]], family_cols[key[1]]
+                    if pos.shape[1]:
+                        blocks = jax.vmap(lambda z, d, yy, sc, pos, cols, family=family: family_hessian(
+                            family, z, d, yy, sc, pos, cols, c))(
+                                Z[family.all_intervals], jax.tree_util.tree_map(jnp.asarray, family.data),
+                                family_multipliers(family, tuple(y.between)), family_scales[key[1]],
+                                jnp.asarray(pos), jnp.asarray(cols))
+                        interval = interval.at[family.all_intervals].add(blocks)
                     continue
+                M, idx = key
                 rows = np.asarray(idx)
                 blocks = jax.vmap(lambda z, ys, M=M, members=members: group_hessian(M, members, z, ys, c))(
                     Z[rows], tuple(y.between[i][rows] for i in members))

@@ -7,6 +7,11 @@ all already mapped to the scaled variables ``z_hat = (z - center) / scale``, so
 the subproblem only receives parameter values (no products of parameters,
 which DPP forbids).
 
+Per-interval constraints that share one kernel (:class:`SharedKernel`, e.g.
+one rendezvous-path constraint per window, with each window's data) are
+linearized as one function vmapped over all their intervals, so that the
+kernel is traced once for all of them, not once per constraint.
+
 Row layouts (matching :mod:`ptr.subproblem`):
     dynamics: row ``k * nx + i`` is state ``i`` of interval ``k``; its
         coefficients multiply the packed scaled ``(x_k, u_k, u_{k+1}, s_k, p)``.
@@ -103,6 +108,12 @@ class KernelFamily(NamedTuple):
         """The members' intervals end to end (one row of ``data`` each)."""
         return np.concatenate(self.intervals)
 
+    def values(self, data: Any, z: jax.Array, nx: int, nu: int, c: Mapping[str, Any]) -> jax.Array:
+        """``[width]``: the kernel's outputs at the packed interval row
+        ``z = (x_k, u_k, u_{k+1}, s_k, p)`` with one row of ``data``."""
+        return _kernel_values(self.kernel, data, z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu],
+                              z[nx + 2 * nu], z[nx + 2 * nu + 1 :], c)
+
 
 def kernel_families(problem: Problem) -> list[KernelFamily]:
     """The families of ``problem``'s ``per_interval`` constraints whose ``fn``
@@ -111,7 +122,12 @@ def kernel_families(problem: Problem) -> list[KernelFamily]:
     keyed: dict[tuple, list[int]] = {}
     for i, con in enumerate(problem.nonconvex_constraints):
         fn = con.fn
-        if not (con.per_interval and isinstance(fn, SharedKernel) and problem.interval_indices(con).size):
+        if not isinstance(fn, SharedKernel):
+            continue
+        if not con.per_interval:
+            raise ValueError(f"Problem {problem.name!r}: constraint {con.name!r} has a SharedKernel function, "
+                             "which is a per_interval one (x_k, u_k, u_next, s_k, p, c): set per_interval=True")
+        if not problem.interval_indices(con).size:
             continue
         leaves, tree = jax.tree_util.tree_flatten(fn.data)
         shapes = tuple((np.shape(leaf), np.asarray(leaf).dtype.str) for leaf in leaves)
@@ -292,12 +308,8 @@ def _linearize_family(
     """:func:`_linearize_between` for every member of ``family`` at once: the
     kernel traced once, vmapped over all the members' intervals with each
     interval's data; each member then keeps its own intervals and outputs."""
-    nx, nu = problem.nx, problem.nu
-
     def packed(z: jax.Array, d: Any) -> jax.Array:
-        x_k, u_k, u_next = z[:nx], z[nx : nx + nu], z[nx + nu : nx + 2 * nu]
-        s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
-        return _kernel_values(family.kernel, d, x_k, u_k, u_next, s_k, p_, c)
+        return family.values(d, z, problem.nx, problem.nu, c)
 
     rows = family.all_intervals
     data = jax.tree_util.tree_map(jnp.asarray, family.data)

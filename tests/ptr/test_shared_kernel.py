@@ -45,7 +45,8 @@ def _problem(shared: bool, members=MEMBERS) -> ptr.Problem:
     for i, (q, ids, (k1, k2), scale) in enumerate(members):
         if shared:
             n = q.size
-            pad = (np.concatenate([q, np.repeat(q[:1], n_max - n)]), np.concatenate([ids, np.repeat(ids[:1], n_max - n)]))
+            pad = (np.concatenate([q, np.repeat(q[:1], n_max - n)]),
+                   np.concatenate([ids, np.repeat(ids[:1], n_max - n)]))
             fn = SharedKernel(kernel, pad, np.arange(2 * n_max).reshape(2, n_max)[:, :n].reshape(-1))
         else:
             def fn(x, u, u_next, s, p, c, data=(q, ids)):
@@ -151,3 +152,11 @@ def test_a_constraint_outside_any_interval_joins_no_family() -> None:
     cons = problem.nonconvex_constraints
     lone = replace(cons[2], nodes=[6])  # no interval has both its nodes in [6]
     assert kernel_families(replace(problem, nonconvex_constraints=(cons[0], cons[1], lone)))[0].members == (0, 1)
+
+
+def test_a_shared_kernel_on_a_node_constraint_is_refused_with_its_name() -> None:
+    problem = _problem(True)
+    cons = problem.nonconvex_constraints
+    at_nodes = replace(cons[1], per_interval=False)
+    with pytest.raises(ValueError, match=r"'g1'.*per_interval"):
+        kernel_families(replace(problem, nonconvex_constraints=(cons[0], at_nodes)))
