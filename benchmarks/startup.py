@@ -8,11 +8,12 @@ UGV_SETTINGS)`` ``--repeats`` times in this process (the first build also fills
 JAX's persistent compilation cache; run the script twice and read the second
 run for a warm cache), and reports per build, in seconds:
 
-- ``model_trace``: tracing and lowering the jitted model (discretization and
-  linearizations, ``ptr.linearize.make_model``), ``model_compile``: its XLA
+- ``model_trace``: tracing the jitted model (discretization and
+  linearizations, ``ptr.linearize.make_model``) to its jaxpr,
+  ``model_lower``: lowering that to StableHLO, ``model_compile``: its XLA
   compilation (served by the persistent cache when warm);
-- ``curvature_trace`` / ``curvature_compile``: the same for the Hessian of the
-  Lagrangian (``ptr.curvature.make_lagrangian_hessian``);
+- ``curvature_trace`` / ``curvature_lower`` / ``curvature_compile``: the same
+  for the Hessian of the Lagrangian (``ptr.curvature.make_lagrangian_hessian``);
 - ``jit`` and ``cvxpy``: ``solver.compile_times`` (everything before the
   subproblem, and the CVXPY build);
 - ``total``: the whole ``ptr.Solver(...)``;
@@ -51,8 +52,11 @@ class _Timed:
 
     def lower(self, *args: Any, **kwargs: Any) -> Any:
         t0 = time.perf_counter()
-        lowered = self._jitted.lower(*args, **kwargs)
-        self._log[f"{self._name}_trace"] = time.perf_counter() - t0
+        traced = self._jitted.trace(*args, **kwargs)
+        t1 = time.perf_counter()
+        lowered = traced.lower()
+        self._log[f"{self._name}_trace"] = t1 - t0
+        self._log[f"{self._name}_lower"] = time.perf_counter() - t1
         outer = self
 
         class _Lowered:
@@ -109,8 +113,8 @@ def time_build(problem) -> tuple[Any, dict[str, float]]:
     return solver, log
 
 
-COLUMNS = ("model_trace", "model_compile", "curvature_trace", "curvature_compile", "jit", "cvxpy", "total",
-           "path_traces", "path_eager")
+COLUMNS = ("model_trace", "model_lower", "model_compile", "curvature_trace", "curvature_lower", "curvature_compile",
+           "jit", "cvxpy", "total", "path_traces", "path_eager")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,13 +131,13 @@ def main(argv: list[str] | None = None) -> int:
     problem = build_problem(args.scenario)
     print(f"problem built in {time.perf_counter() - t0:.2f} s ({len(problem.nonconvex_constraints)} non-convex "
           f"constraints)")
-    print("build " + " ".join(f"{c:>17}" for c in COLUMNS))
+    print("build " + " ".join(COLUMNS))
     rows, solver = [], None
     for i in range(args.repeats):
         solver, log = time_build(problem)
         rows.append(log)
-        print(f"{i:5d} " + " ".join(f"{log.get(c, float('nan')):17.2f}" if not c.startswith("path")
-                                     else f"{log[c]:17d}" for c in COLUMNS))
+        print(f"{i:5d} " + " ".join(f"{log[c]:{len(c)}d}" if c.startswith("path")
+                                     else f"{log.get(c, float('nan')):{len(c)}.2f}" for c in COLUMNS))
     out: dict[str, Any] = {"scenario": str(args.scenario), "builds": rows}
     if args.solve and solver is not None:
         t1 = time.perf_counter()
