@@ -194,6 +194,18 @@ class Model(NamedTuple):
     costs: tuple[LinearizedFunction, ...]
 
 
+def _value_and_jacfwd(fn: Callable[..., jax.Array]) -> Callable[..., tuple[jax.Array, jax.Array]]:
+    """``(jacobian, value)`` of ``fn`` in its first argument from one trace of
+    ``fn`` (forward mode computes the value anyway; a separate evaluation
+    would trace ``fn`` a second time)."""
+
+    def both(z: jax.Array, *rest: Any) -> tuple[jax.Array, jax.Array]:
+        value = fn(z, *rest)
+        return value, value
+
+    return jax.jacfwd(both, has_aux=True)
+
+
 def _node_function(
     item: NonconvexConstraint | NonconvexCost,
 ) -> Callable[[jax.Array, jax.Array, jax.Array, Mapping[str, Any]], jax.Array]:
@@ -218,8 +230,7 @@ def _linearize_nodes(
     def packed(z: jax.Array) -> jax.Array:
         return fn(z[:nx], z[nx : nx + nu], z[nx + nu :], c) / scale
 
-    value = jax.vmap(packed)(Zn)  # [n, m]
-    jac = jax.vmap(jax.jacfwd(packed))(Zn)  # [n, m, nzn]
+    jac, value = jax.vmap(_value_and_jacfwd(packed))(Zn)  # [n, m, nzn], [n, m]
     coeff = jac * Dn[None, None, :]
     offset = value - jnp.einsum("kmj,kj->km", coeff, Zn_hat)
     n, m = value.shape
@@ -240,7 +251,8 @@ def _interior_states(
         s_k, p_ = z[nx + 2 * nu], z[nx + 2 * nu + 1 :]
         return foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p_, c, substeps, points)
 
-    return jax.vmap(flow)(Z), jax.vmap(jax.jacfwd(flow))(Z)
+    jac, value = jax.vmap(_value_and_jacfwd(flow))(Z)
+    return value, jac
 
 
 def _linearize_between(
@@ -267,8 +279,7 @@ def _linearize_between(
             value = con.fn(x_k, u_k, u_next, s_k, p_, c)
             return jnp.atleast_1d(jnp.asarray(value, dtype=jnp.float64)) / con.scale
 
-        value = jax.vmap(packed)(Z)  # [n, m]
-        jac = jax.vmap(jax.jacfwd(packed))(Z)  # [n, m, nz]
+        jac, value = jax.vmap(_value_and_jacfwd(packed))(Z)  # [n, m, nz], [n, m]
     else:
         Xm, Jm = interior  # [n, M, nx], [n, M, nx, nz]
         M = con.between_nodes
@@ -313,8 +324,7 @@ def _linearize_family(
 
     rows = family.all_intervals
     data = jax.tree_util.tree_map(jnp.asarray, family.data)
-    value_all = jax.vmap(packed)(Z[rows], data)  # [R, width]
-    jac_all = jax.vmap(jax.jacfwd(packed))(Z[rows], data)  # [R, width, nz]
+    jac_all, value_all = jax.vmap(_value_and_jacfwd(packed))(Z[rows], data)  # [R, width, nz], [R, width]
     out, start = {}, 0
     for i, idx, r in zip(family.members, family.intervals, family.rows, strict=True):
         scale = problem.nonconvex_constraints[i].scale
