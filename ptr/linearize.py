@@ -68,9 +68,11 @@ class SharedKernel:
         args = (x_k, u_k, u_next, s_k, p, c)
         if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(args)):
             out = _kernel_values(self.kernel, self.data, *args)
-        else:  # outside a trace: compiled once per kernel and shapes, not run op by op for every member
-            out = _compiled_kernel(self.kernel)(self.data, *args)
-        return out if self.rows is None else out[self.rows]
+            return out if self.rows is None else out[self.rows]
+        # Outside a trace: compiled once per kernel and shapes, not run op by op
+        # for every member (and the member's rows taken in numpy, not by a gather compiled per member).
+        out = _compiled_kernel(self.kernel)(self.data, *args)
+        return out if self.rows is None else jnp.asarray(np.asarray(out)[self.rows])
 
 
 def _kernel_values(kernel: Callable[..., jax.Array], data: Any, *args: Any) -> jax.Array:
