@@ -84,6 +84,8 @@ def rendezvous_path_constraints(
     targets padded to the largest cluster's count (with copies of their first
     target, whose rows are dropped), so that the solver traces the path's
     integration and its derivatives once for all windows, not once per cluster."""
+    if not windows:
+        return ()
     n_max = max(len(np.asarray(ids).reshape(-1)) for _, _, ids, _ in windows)
     Qs = jnp.asarray(np.stack([Pc, Pe_n]))  # [2, 2, 2]
     sigma = jnp.asarray([_lipschitz(Pc), _lipschitz(Pe_n)])  # [2]

@@ -14,11 +14,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from problems.monitoring.check import bicycle_rhs
+from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds
 from problems.monitoring.rendezvous_path import (
     RENDEZVOUS_PATH_MARGIN,
     path_levels,
     point_deviations,
     rendezvous_path_constraint,
+    rendezvous_path_constraints,
 )
 from tests.problems.monitoring.test_keep_out import _random_interval as random_interval
 
@@ -115,3 +117,34 @@ def test_point_deviations_are_the_larger_of_the_adjacent_pieces() -> None:
     assert got.shape == (4,)
     np.testing.assert_allclose(got, [1.0, 3.0, 3.0, 2.0], atol=1e-6)
     assert np.all(got >= np.array([1.0, 3.0, 3.0, 2.0]))
+
+
+def test_clusters_of_different_sizes_share_one_kernel_and_keep_their_own_rows() -> None:
+    """``rendezvous_path_constraints`` pads the targets to the largest cluster:
+    each cluster's rows are still the module docstring's for its own targets and
+    parameters (against the formula in numpy), and all share one kernel."""
+    from ptr.linearize import SharedKernel
+
+    rng = np.random.default_rng(5)
+    x0, u0, u1, s = _random_interval(rng)
+    chords = 8
+    Pc, Pe_n = _random_spd(rng, 2000.0), _random_spd(rng, 1500.0)
+    clusters = [(rng.normal(0.0, 300.0, (n, 2)), ids) for n, ids in ((1, [4]), (3, [0, 2, 5]), (2, [1, 3]))]
+    cons = rendezvous_path_constraints([(f"r{i}", q, ids, (i, i + 1)) for i, (q, ids) in enumerate(clusters)],
+                                       Pc, Pe_n, L_WB, chords)
+    assert len({id(con.fn.kernel) for con in cons}) == 1 and all(isinstance(con.fn, SharedKernel) for con in cons)
+    p = rng.uniform(0.2, 1.0, 6)
+    pts = np.asarray(path_points(jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(u1), s, chords, L_WB))[:, :2]
+    length, kappa = piece_bounds(x0[3], u0[0], u1[0], u0[1], u1[1], s, chords, L_WB)
+    e = np.asarray(point_deviations(jnp.asarray(CHORD_DEVIATION * length**2 * kappa)))
+    sigma = [math.sqrt(np.linalg.eigvalsh(Q).max()) for Q in (Pc, Pe_n)]
+    for con, (q, ids) in zip(cons, clusters, strict=True):
+        got = np.asarray(con.fn(jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(u1), s, jnp.asarray(p), {}))
+        expected = np.empty((2, len(ids), chords + 1))
+        for m, Q in enumerate((Pc, Pe_n)):
+            for j, (target, idx) in enumerate(zip(q, ids, strict=True)):
+                d = pts - target
+                r = np.sqrt(np.einsum("ni,ij,nj->n", d, Q, d))
+                level = 1.0 if m == 0 else p[idx]
+                expected[m, j] = (r + sigma[m] * e) ** 2 - (1.0 - RENDEZVOUS_PATH_MARGIN) * level
+        np.testing.assert_allclose(got, expected.reshape(-1), rtol=1e-9, atol=1e-9)
