@@ -19,7 +19,10 @@ differentiated. The dynamics' and the node functions' blocks are exact; a
 constraint imposed at points inside an interval contributes its Gauss-Newton
 part ``W^T (y . d2g/dw2) W``, ``W`` the sensitivities of the state and input
 at its points (the flow's own curvature weighted by the constraint's slope is
-left out: it would cost a second derivative of the flow per point). Each block is
+left out: it would cost a second derivative of the flow per point).
+Constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`, e.g. one
+rendezvous-path constraint per window) are differentiated as one function,
+vmapped over all their intervals, so that it is traced once. Each block is
 projected onto the positive semidefinite cone (negative eigenvalues set to
 zero) and factored, ``H_k+ = R_k^T R_k``, so that the subproblem adds
 ``0.5 ||R_k (z_hat_k - z_hat_ref_k)||^2``: convex, DPP, compiled once like the
@@ -44,6 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ptr.integrate import foh_flow, foh_flow_points
+from ptr.linearize import KernelFamily, kernel_families
 from ptr.problem import Problem
 from ptr.scaling import AffineScaling
 
@@ -128,11 +132,17 @@ def make_lagrangian_hessian(
     ia, na = jnp.asarray(interval_columns), jnp.asarray(node_columns)
     cons = problem.nonconvex_constraints
     # Constraints inside the intervals, grouped by their number of points (0:
-    # per interval) and their intervals: one integration to the points per group.
+    # per interval) and their intervals: one integration to the points per group;
+    # constraints sharing a kernel (:class:`ptr.linearize.SharedKernel`): one
+    # group per family, whatever their intervals, the kernel traced once.
+    families = kernel_families(problem)
+    in_family = {i: f for f, family in enumerate(families) for i in family.members}
     groups: dict[tuple, list[int]] = {}
     for i, con in enumerate(cons):
         idx = tuple(int(k) for k in problem.interval_indices(con))
-        if idx and (con.per_interval or con.between_nodes > 0):
+        if i in in_family:
+            groups.setdefault(("family", in_family[i]), []).append(i)
+        elif idx and (con.per_interval or con.between_nodes > 0):
             groups.setdefault((0 if con.per_interval else con.between_nodes, idx), []).append(i)
     cost_masks = []
     for cost in problem.nonconvex_costs:
@@ -195,6 +205,45 @@ def make_lagrangian_hessian(
         Hw = jax.vmap(hess(gw))(w, tuple(y.reshape(M, -1) for y in ys))  # [M, nx + nu, nx + nu]
         return embed(jnp.einsum("pia,pij,pjb->ab", W, Hw, W), pos)
 
+    def family_columns(family: KernelFamily) -> tuple[np.ndarray, np.ndarray]:
+        """Per row of ``family`` (one member's interval), its own columns
+        padded to the family's widest: ``pos`` into the ``[a, a]`` block (out
+        of range on the padding) and ``cols`` into the packed row extended by
+        as many unused slots."""
+        own = [positions(i) for i in family.members]
+        width = max(pos.size for pos in own)
+        nz, a = int(Dz.shape[0]), len(at)
+        pos_rows, col_rows = [], []
+        for idx, pos in zip(family.intervals, own, strict=True):
+            pad = width - pos.size
+            padded_cols = np.concatenate([np.asarray(interval_columns, int)[pos], nz + np.arange(pad)])
+            pos_rows.append(np.broadcast_to(np.concatenate([pos, np.full(pad, a)]), (idx.size, width)))
+            col_rows.append(np.broadcast_to(padded_cols, (idx.size, width)))
+        return np.concatenate(pos_rows).astype(int), np.concatenate(col_rows).astype(int)
+
+    family_cols = [family_columns(family) for family in families]
+    family_scales = [jnp.asarray(np.concatenate([np.full(idx.size, float(cons[i].scale)) for i, idx in
+                                                 zip(family.members, family.intervals, strict=True)]))
+                     for family in families]
+
+    def family_multipliers(family: KernelFamily, y_between: tuple) -> jax.Array:
+        """``[R, width]``: per row of ``family``, its member's multipliers on
+        the kernel's outputs that are the member's (zero on the others)."""
+        return jnp.concatenate([jnp.zeros((idx.size, family.width)).at[:, r].set(y_between[i][idx])
+                                for i, idx, r in zip(family.members, family.intervals, family.rows, strict=True)])
+
+    def family_hessian(family: KernelFamily, z: jax.Array, d: Any, y_row: jax.Array, scale: jax.Array,
+                       pos: jax.Array, cols: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+        """The exact block of one member of ``family`` on one interval (its
+        own columns ``cols``, padded with unused ones), embedded at ``pos``."""
+        zx = jnp.concatenate([z, jnp.zeros(cols.shape[0], z.dtype)])
+
+        def g(za):
+            return jnp.sum(y_row * family.values(d, zx.at[cols].set(za)[:z.shape[0]], nx, nu, c)) / scale
+
+        a = len(at)
+        return jnp.zeros((a, a), z.dtype).at[pos[:, None], pos[None, :]].set(hess(g)(zx[cols]), mode="drop")
+
     def node_lagrangian(za: jax.Array, z0: jax.Array, y_nodes: tuple, k: jax.Array,
                         c: Mapping[str, Any]) -> jax.Array:
         z = z0.at[na].set(za)
@@ -223,7 +272,18 @@ def make_lagrangian_hessian(
         if ia.size:
             interval = jax.vmap(h_dynamics)(Z, y.dynamics)
             # Each group of constraints on the intervals where it is imposed only.
-            for (M, idx), members in groups.items():
+            for key, members in groups.items():
+                if key[0] == "family":  # all its members at once, on all their intervals
+                    family, (pos, cols) = families[key[1]], family_cols[key[1]]
+                    if pos.shape[1]:
+                        blocks = jax.vmap(lambda z, d, yy, sc, pos, cols, family=family: family_hessian(
+                            family, z, d, yy, sc, pos, cols, c))(
+                                Z[family.all_intervals], jax.tree_util.tree_map(jnp.asarray, family.data),
+                                family_multipliers(family, tuple(y.between)), family_scales[key[1]],
+                                jnp.asarray(pos), jnp.asarray(cols))
+                        interval = interval.at[family.all_intervals].add(blocks)
+                    continue
+                M, idx = key
                 rows = np.asarray(idx)
                 blocks = jax.vmap(lambda z, ys, M=M, members=members: group_hessian(M, members, z, ys, c))(
                     Z[rows], tuple(y.between[i][rows] for i in members))
