@@ -29,6 +29,7 @@ from ptr.problem import (
     TimeMode,
     Variables,
 )
+from ptr.linearize import SharedKernel
 from ptr.registry import available, get, recommended_settings, register
 from ptr.result import IterationRecord, Result
 from ptr.settings import ConvexSolver, Settings, TrustMetric, TrustRegion
@@ -46,6 +47,7 @@ __all__ = [
     "Result",
     "Scaling",
     "Settings",
+    "SharedKernel",
     "Solver",
     "Status",
     "SubproblemStatus",

@@ -91,7 +91,10 @@ class NonconvexConstraint:
             duration, imposed once on every interval whose two end nodes are
             in ``nodes`` (e.g. a Bernstein coefficient of a polynomial state,
             which bounds it over the whole interval); ``between_nodes`` and
-            ``at_nodes`` do not apply.
+            ``at_nodes`` do not apply. Several such constraints that run one
+            function on their own data (one per cluster, say) can give a
+            :class:`ptr.SharedKernel` as ``fn``: the solver then traces that
+            function once for all of them, not once each.
     """
 
     fn: ConstFn

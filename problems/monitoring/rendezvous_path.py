@@ -37,7 +37,7 @@ import numpy as np
 
 import ptr
 from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds
-from ptr.linearize import SharedKernel
+from ptr import SharedKernel
 
 #: Relative margin of the level the path points keep (RK4 against the exact flow, the solver's tolerances).
 RENDEZVOUS_PATH_MARGIN = 1e-4
@@ -80,7 +80,7 @@ def rendezvous_path_constraints(
     0``: ``[2, n, C + 1]`` flattened (the ``P_c`` rows, then the ``P_e``
     rows), O(1).
 
-    The clusters share one kernel (:class:`ptr.linearize.SharedKernel`), their
+    The clusters share one kernel (:class:`ptr.SharedKernel`), their
     targets padded to the largest cluster's count (with copies of their first
     target, whose rows are dropped), so that the solver traces the path's
     integration and its derivatives once for all windows, not once per cluster."""
