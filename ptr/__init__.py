@@ -19,6 +19,7 @@ from __future__ import annotations
 
 # First: 64-bit floats and the compilation cache, before anything traces.
 from ptr import jax_setup  # noqa: F401
+from ptr.linearize import SharedKernel
 from ptr.problem import (
     ConstraintKind,
     Guess,
@@ -29,7 +30,6 @@ from ptr.problem import (
     TimeMode,
     Variables,
 )
-from ptr.linearize import SharedKernel
 from ptr.registry import available, get, recommended_settings, register
 from ptr.result import IterationRecord, Result
 from ptr.settings import ConvexSolver, Settings, TrustMetric, TrustRegion
