@@ -238,12 +238,20 @@ class Solver:
 
     @staticmethod
     def _jax_constants(constants: Mapping[str, Any]) -> dict[str, jax.Array]:
+        """The constants as jax arrays, for calling a plugin's function outside jit."""
         return {k: jnp.asarray(v) for k, v in constants.items()}
 
-    @classmethod
-    def _model_args(cls, guess: Guess, constants: Mapping[str, Any]) -> tuple:
-        return (jnp.asarray(guess.X), jnp.asarray(guess.U), jnp.asarray(guess.s), jnp.asarray(guess.p),
-                cls._jax_constants(constants))
+    @staticmethod
+    def _model_args(guess: Guess, constants: Mapping[str, Any]) -> tuple:
+        """The arguments of the compiled model and Hessian: ``(X, U, s, p, constants)``.
+
+        A compiled executable takes numpy arrays as they are (same dtype, same
+        shape: the same input as their ``jnp.asarray``), so arrays are passed
+        through; a ``jnp.asarray`` each would be one un-jitted dispatch per
+        array per call. Anything else (a list, a Python number) is converted
+        as before."""
+        return (_device_input(guess.X), _device_input(guess.U), _device_input(guess.s), _device_input(guess.p),
+                {k: _device_input(v) for k, v in constants.items()})
 
     def model(self, guess: Guess, constants: Mapping[str, np.ndarray] | None = None) -> Model:
         """The affine model about ``guess`` (compiled; no re-tracing), as numpy arrays."""
@@ -448,8 +456,7 @@ class Solver:
         """The factored, convexified Hessian blocks at the reference (none before any multipliers)."""
         if self._hessian is None or state.multipliers is None:
             return None
-        H = self._hessian(*self._model_args(state.ref, constants)[:4], self._jax_constants(constants),
-                          state.multipliers)
+        H = self._hessian(*self._model_args(state.ref, constants), state.multipliers)
         root = np.sqrt(state.curvature_weight)
         free_i, free_n = self._curvature_free
         return {"intervals": root * psd_factor(np.asarray(H.interval) * free_i),
@@ -497,6 +504,11 @@ class Solver:
         return state._replace(iteration=state.iteration + 1, w_tr=rule.judge(-np.inf, state.w_tr)[1],
                               curvature_weight=1.0, failures=state.failures + 1, last_issue=message,
                               stop=halt), record
+
+
+def _device_input(value: Any) -> Any:
+    """``value`` itself when it is already an array a compiled executable takes, else ``jnp.asarray(value)``."""
+    return value if isinstance(value, (np.ndarray, jax.Array)) else jnp.asarray(value)
 
 
 def _ratio(phi_ref: float, phi_new: float, predicted: float, problem: str) -> float:

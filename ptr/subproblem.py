@@ -39,6 +39,7 @@ import scipy.sparse as sp
 
 from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
 from ptr.curvature import Multipliers
+from ptr.cvx_values import ExpressionValues
 from ptr.linearize import Model
 from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
@@ -404,6 +405,10 @@ class Subproblem:
         objective = (self.cost_expr + self.w_vc * self.vc_expr + self.w_vb * self.vb_expr + self.tr_expr
                      + self.curvature_expr)
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
+        #: The variables a solve sets, and the objective's pieces each solution reports (one pass, exact).
+        self._variables = self.cvx.variables()
+        self._objective_terms = ExpressionValues([self.cost_expr, self.convex_cost_expr, self.vc_expr, self.vb_expr,
+                                                  self.tr_expr, self.curvature_expr])
         self.rows = DirectRows(blocks) if self.direct else None
         #: The last direct solve's conic data, and whether the next solve may reuse it
         #: (set by :meth:`shift_rows`, cleared by any other change of values).
@@ -591,9 +596,16 @@ class Subproblem:
             out[name] = np.asarray(con.dual_value, float).ravel()
         return out
 
-    def _solve_direct(self) -> None:
+    def _solve_direct(self) -> tuple[str, float | None]:
         """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
-        hand the solution back to CVXPY (which sets the variables' values)."""
+        hand the solution back to CVXPY; return CVXPY's status and the solve time.
+
+        With a solution, CVXPY's own chain maps Clarabel's primal vector back
+        to the variables (the same values :meth:`cvxpy.Problem.unpack_results`
+        sets), and nothing else is done: the subproblem reads the variables
+        only (its own rows' duals come from ``z`` here), so CVXPY's duals of
+        the convex part, ``cvx.value`` and ``cvx.status`` are not updated.
+        Without one, the full ``unpack_results`` runs, as before."""
         import clarabel
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 
@@ -631,6 +643,14 @@ class Subproblem:
         for b in self.rows.blocks:
             self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
             starts[b.equality] += b.rows
+        if str(sol.status) != "InsufficientProgress":  # whose mapping depends on the duals (CVXPY's CLARABEL)
+            primal = SimpleNamespace(x=sol.x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
+                                     solve_time=sol.solve_time, iterations=sol.iterations)
+            solution = chain.invert(primal, inverse_data)
+            if solution.status in cp.settings.SOLUTION_PRESENT:
+                for var in self._variables:
+                    var.save_value(solution.primal_vars[var.id])
+                return solution.status, solution.attr.get(cp.settings.SOLVE_TIME)
         # CVXPY's duals: its own rows only.
         keep = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
         ours = SimpleNamespace(
@@ -638,6 +658,8 @@ class Subproblem:
             obj_val=sol.obj_val, solve_time=sol.solve_time, iterations=sol.iterations,
         )
         self.cvx.unpack_results(ours, chain, inverse_data)
+        stats = self.cvx.solver_stats
+        return self.cvx.status, stats.solve_time if stats is not None else None
 
     def solve(self) -> SubproblemSolution:
         """Solve with the configured backend; never raises a solver error."""
@@ -651,20 +673,22 @@ class Subproblem:
                 # reports them (OPTIMAL_INACCURATE) in the log instead.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
                 if self.rows is not None:
-                    self._solve_direct()
+                    cvx_status, seconds = self._solve_direct()
                 else:
                     self.cvx.solve(solver=self.settings.solver.value, **opts)
-            status = map_cvxpy_status(self.cvx.status)
-            message = "" if status.usable else f"CVXPY status {self.cvx.status!r}"
+                    stats = self.cvx.solver_stats
+                    cvx_status, seconds = self.cvx.status, stats.solve_time if stats is not None else None
+            status = map_cvxpy_status(cvx_status)
+            message = "" if status.usable else f"CVXPY status {cvx_status!r}"
         except cp.error.SolverError as err:
-            status, message = SubproblemStatus.FAILED, f"{self.settings.solver.name}: {err}"
-        stats = self.cvx.solver_stats
-        solver_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
+            status, message, seconds = SubproblemStatus.FAILED, f"{self.settings.solver.name}: {err}", None
+        solver_time = float(seconds) if seconds is not None else float("nan")
         if not status.usable or self.Xh.value is None:
             if status.usable:
                 status, message = SubproblemStatus.FAILED, "solver returned no primal solution"
             return SubproblemSolution(status, None, None, None, None, {}, np.nan, np.nan, np.nan, np.nan,
                                       np.nan, solver_time, message)
+        cost, convex_cost, vc_l1, vb_l1, tr_term, curvature = self._objective_terms.values()
         return SubproblemSolution(
             status=status,
             Xh=np.array(self.Xh.value),
@@ -672,15 +696,15 @@ class Subproblem:
             sh=np.array(self.sh.value),
             ph=np.array(self.ph.value) if self.ph is not None else np.zeros(0),
             extra={name: np.array(var.value) for name, var in self.extra.items()},
-            cost=float(self.cost_expr.value),
-            convex_cost=float(self.convex_cost_expr.value),
-            vc_l1=float(self.vc_expr.value),
-            vb_l1=float(self.vb_expr.value),
-            tr_term=float(self.tr_expr.value),
+            cost=float(cost),
+            convex_cost=float(convex_cost),
+            vc_l1=float(vc_l1),
+            vb_l1=float(vb_l1),
+            tr_term=float(tr_term),
             solver_time=solver_time,
             message=message,
             nu=np.array(self.nu_vc.value).reshape(self.problem.N, self.problem.nx),
-            curvature=float(self.curvature_expr.value),
+            curvature=float(curvature),
             vc_max=float(np.max(np.abs(self.nu_vc.value))),
             vb_max=max((float(np.max(np.abs(z.value))) for z, _k in self.buffers), default=0.0),
         )
