@@ -109,6 +109,20 @@ def _scaled_bounds(
     return out
 
 
+def _set_if_changed(param: cp.Parameter, value: Any) -> None:
+    """``param.value = value`` unless it holds the same values already: the
+    runtime constants and the penalty weights stay the same through a solve,
+    and CVXPY's check of a new value costs more than this comparison."""
+    old, new = param.value, np.asarray(value, dtype=float)
+    if old is None or sp.issparse(old):
+        param.value = value
+        return
+    old = np.asarray(old)
+    # Bit for bit (0.0 and -0.0 differ, an unchanged NaN does not).
+    if old.dtype != new.dtype or old.shape != new.shape or old.tobytes() != new.tobytes():
+        param.value = value
+
+
 def pack(problem: Problem, ref_h: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
     """The packed scaled interval rows ``(x_k, u_k, u_{k+1}, s_k, p)`` and node
     rows ``(x_k, u_k, p)`` of ``ref_h = (Xh, Uh, sh, ph)``."""
@@ -144,6 +158,10 @@ class CurvatureBlock(NamedTuple):
 
 class Subproblem:
     """The parametrized convex subproblem of one :class:`ptr.problem.Problem`."""
+
+    #: Direct path: map a solution back to the variables alone (False: CVXPY's whole
+    #: ``unpack_results``, duals and objective value too; the same variable values).
+    primal_only_unpack: bool = True
 
     def __init__(
         self,
@@ -486,8 +504,8 @@ class Subproblem:
         for Gc, c0, lin, cols in zip(self.cost_coeff, self.cost_offset, model.costs, self.cost_cols, strict=True):
             Gc.value = _active(lin.coeff, cols)
             c0.value = np.asarray(lin.offset)
-        self.w_vc.value = w_vc
-        self.w_vb.value = w_vb
+        _set_if_changed(self.w_vc, w_vc)
+        _set_if_changed(self.w_vb, w_vb)
         self._set_trust_region(w_tr, ref_h, metric)
         packed = pack(self.problem, ref_h)
         for block in self.curvature_blocks:
@@ -509,7 +527,7 @@ class Subproblem:
         if isinstance(self.ref.p, cp.Parameter):
             self.ref.p.value = ph_ref * sc.p_scale + sc.p_center
         for name, param in self.constants.items():
-            param.value = constants[name]
+            _set_if_changed(param, constants[name])
 
     def _set_trust_region(
         self, w: float, ref_h: tuple[np.ndarray, ...], metric: tuple[np.ndarray, ...] | None
@@ -643,7 +661,8 @@ class Subproblem:
         for b in self.rows.blocks:
             self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
             starts[b.equality] += b.rows
-        if str(sol.status) != "InsufficientProgress":  # whose mapping depends on the duals (CVXPY's CLARABEL)
+        # (InsufficientProgress: CVXPY's mapping of it depends on the duals.)
+        if self.primal_only_unpack and str(sol.status) != "InsufficientProgress":
             primal = SimpleNamespace(x=sol.x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
                                      solve_time=sol.solve_time, iterations=sol.iterations)
             solution = chain.invert(primal, inverse_data)
