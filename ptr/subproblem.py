@@ -109,18 +109,35 @@ def _scaled_bounds(
     return out
 
 
+def _assign(slot: cp.Parameter | Values, value: Any) -> None:
+    """``slot.value = value``, skipping CVXPY's check of a parameter's value
+    where it cannot fail: a float64 array of the parameter's shape with no
+    NaN (and no negative entry for a ``nonneg`` one, the only attribute the
+    subproblem's parameters carry) is stored as it is by CVXPY's setter too
+    (it converts nothing, its projection changes nothing), so ``save_value``
+    stores the same object. Anything else goes through the setter, and its
+    error, as before."""
+    if (isinstance(slot, cp.Parameter) and type(value) is np.ndarray and value.dtype == np.float64
+            and value.shape == slot.shape and slot.sparse_idx is None
+            and not any(v for k, v in slot.attributes.items() if k != "nonneg")
+            and not np.isnan(value).any() and (not slot.attributes["nonneg"] or bool((value >= 0).all()))):
+        slot.save_value(value)
+    else:
+        slot.value = value
+
+
 def _set_if_changed(param: cp.Parameter, value: Any) -> None:
     """``param.value = value`` unless it holds the same values already: the
     runtime constants and the penalty weights stay the same through a solve,
     and CVXPY's check of a new value costs more than this comparison."""
     old, new = param.value, np.asarray(value, dtype=float)
     if old is None or sp.issparse(old):
-        param.value = value
+        _assign(param, value)
         return
     old = np.asarray(old)
     # Bit for bit (0.0 and -0.0 differ, an unchanged NaN does not).
     if old.dtype != new.dtype or old.shape != new.shape or old.tobytes() != new.tobytes():
-        param.value = value
+        _assign(param, value)
 
 
 def pack(problem: Problem, ref_h: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
@@ -495,15 +512,15 @@ class Subproblem:
 
         Raises :class:`StructureError` when a left-out column is non-zero."""
         self._offsets_only = False
-        self.dyn_coeff.value = _active(model.dyn_coeff, self.dyn_cols)
-        self.dyn_offset.value = np.asarray(model.dyn_offset, float).copy()
+        _assign(self.dyn_coeff, _active(model.dyn_coeff, self.dyn_cols))
+        _assign(self.dyn_offset, np.asarray(model.dyn_offset, float).copy())
         for G, g0, field_name, i, cols in self.con_groups:
             lin = getattr(model, field_name)[i]
-            G.value = _active(lin.coeff, cols)
-            g0.value = np.asarray(lin.offset, float).copy()
+            _assign(G, _active(lin.coeff, cols))
+            _assign(g0, np.asarray(lin.offset, float).copy())
         for Gc, c0, lin, cols in zip(self.cost_coeff, self.cost_offset, model.costs, self.cost_cols, strict=True):
-            Gc.value = _active(lin.coeff, cols)
-            c0.value = np.asarray(lin.offset)
+            _assign(Gc, _active(lin.coeff, cols))
+            _assign(c0, np.asarray(lin.offset))
         _set_if_changed(self.w_vc, w_vc)
         _set_if_changed(self.w_vb, w_vb)
         self._set_trust_region(w_tr, ref_h, metric)
@@ -511,8 +528,8 @@ class Subproblem:
         for block in self.curvature_blocks:
             a = block.active.size
             R = np.zeros((packed[block.tag].shape[0], a, a)) if curvature is None else np.asarray(curvature[block.tag])
-            block.coeff.value = R.reshape(-1, a)
-            block.offset.value = -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1)
+            _assign(block.coeff, R.reshape(-1, a))
+            _assign(block.offset, -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1))
         self._set_reference(ref_h, constants)
 
     def _set_reference(self, ref_h: tuple[np.ndarray, ...], constants: dict[str, np.ndarray]) -> None:
@@ -521,11 +538,11 @@ class Subproblem:
         self._offsets_only = False
         sc = self.scaling
         Xh_ref, Uh_ref, sh_ref, ph_ref = ref_h
-        self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
-        self.ref.U.value = Uh_ref * sc.u_scale + sc.u_center
-        self.ref.s.value = sh_ref * sc.s_scale + sc.s_center
+        _assign(self.ref.X, Xh_ref * sc.x_scale + sc.x_center)
+        _assign(self.ref.U, Uh_ref * sc.u_scale + sc.u_center)
+        _assign(self.ref.s, sh_ref * sc.s_scale + sc.s_center)
         if isinstance(self.ref.p, cp.Parameter):
-            self.ref.p.value = ph_ref * sc.p_scale + sc.p_center
+            _assign(self.ref.p, ph_ref * sc.p_scale + sc.p_center)
         for name, param in self.constants.items():
             _set_if_changed(param, constants[name])
 
@@ -542,8 +559,8 @@ class Subproblem:
             if param is None:
                 continue
             root = np.sqrt(w * np.asarray(weight, float))
-            param.value = root
-            ref_param.value = root * ref
+            _assign(param, root)
+            _assign(ref_param, root * ref)
 
     def evaluate_at(self, ref_h: tuple[np.ndarray, ...], model: Model, constants: dict[str, np.ndarray],
                     tol: float = 1e-6) -> tuple[float, bool]:
@@ -573,10 +590,10 @@ class Subproblem:
         """Add ``dynamics[N*nx]`` to the dynamics rows' offsets and
         ``constraints[group]`` to the linearized constraint groups' offsets
         (the second-order correction; the next :meth:`update` resets them)."""
-        self.dyn_offset.value = self.dyn_offset.value + np.asarray(dynamics, float)
+        _assign(self.dyn_offset, self.dyn_offset.value + np.asarray(dynamics, float))
         for index, shift in constraints.items():
             g0 = self.con_groups[index][1]
-            g0.value = g0.value + np.asarray(shift, float)
+            _assign(g0, g0.value + np.asarray(shift, float))
         # Only the direct rows' offsets moved: the next solve keeps the rest of its conic data.
         self._offsets_only = self.rows is not None and self._stacked is not None
 
