@@ -448,6 +448,8 @@ class Subproblem:
         #: The last direct solve's conic data, and whether the next solve may reuse it
         #: (set by :meth:`shift_rows`, cleared by any other change of values).
         self._stacked: tuple | None = None
+        #: How a solution maps to the variables (:meth:`_plain_primal_map`; ``[]``: by CVXPY's chain).
+        self._primal_map: list | None = None
         self._offsets_only = False
         if not self.cvx.is_dpp():
             raise ValueError(
@@ -490,6 +492,34 @@ class Subproblem:
                 self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
             except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
                 raise ValueError(f"Settings.solver_options: {err}") from None
+
+    def _plain_primal_map(self, chain: Any, inverse_data: list, var_id_to_col: dict[int, int],
+                          n: int) -> list[tuple[cp.Variable, int, int]] | None:
+        """``[(variable, offset, size)]`` when CVXPY's chain maps a primal
+        vector ``x`` to every variable as the column-major reshape of
+        ``x[offset:offset + size]`` (checked here on a probe vector: values,
+        shape, dtype and strides), so that a solve can do just that; else
+        ``None``, and each solve runs the chain's own inversion."""
+        probe = np.arange(n, dtype=float) + 0.5
+        solved = SimpleNamespace(x=probe, z=None, s=None, status="Solved", obj_val=0.0, solve_time=0.0, iterations=0)
+        try:
+            solution = chain.invert(solved, inverse_data)
+        except Exception:  # any surprise: keep CVXPY's inversion
+            return None
+        if solution.status not in cp.settings.SOLUTION_PRESENT:
+            return None
+        out = []
+        for var in self._variables:
+            offset, size = var_id_to_col.get(var.id), int(np.prod(var.shape, dtype=int))
+            theirs = solution.primal_vars.get(var.id)
+            if offset is None or not isinstance(theirs, np.ndarray):
+                return None
+            ours = np.reshape(probe[offset:offset + size], var.shape, order="F")
+            if (theirs.shape, theirs.dtype, theirs.strides) != (ours.shape, ours.dtype, ours.strides) or \
+                    not np.array_equal(theirs, ours):
+                return None
+            out.append((var, offset, size))
+        return out
 
     def update(
         self,
@@ -664,6 +694,10 @@ class Subproblem:
             cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
                 [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
             self._stacked = (P, q, A_all, b, z, cones, chain, inverse_data)
+            if self._primal_map is None:  # once, with the solves' own chain and inverse data
+                param_prog = data[cp.settings.PARAM_PROB]
+                self._primal_map = self._plain_primal_map(chain, inverse_data, param_prog.var_id_to_col,
+                                                          param_prog.x.size) or []
         self._offsets_only = False
         b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
         n_zero = z + b_eq.size
@@ -679,6 +713,15 @@ class Subproblem:
             self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
             starts[b.equality] += b.rows
         # (InsufficientProgress: CVXPY's mapping of it depends on the duals.)
+        if self.primal_only_unpack and self._primal_map and str(sol.status) != "InsufficientProgress":
+            from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
+
+            status = CLARABEL.STATUS_MAP.get(str(sol.status), cp.settings.SOLVER_ERROR)
+            if status in cp.settings.SOLUTION_PRESENT:
+                x = sol.x
+                for var, offset, size in self._primal_map:  # what the chain's inversion gives (compile checks)
+                    var.save_value(np.reshape(x[offset:offset + size], var.shape, order="F"))
+                return status, sol.solve_time
         if self.primal_only_unpack and str(sol.status) != "InsufficientProgress":
             primal = SimpleNamespace(x=sol.x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
                                      solve_time=sol.solve_time, iterations=sol.iterations)
