@@ -665,12 +665,15 @@ class Subproblem:
         """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
         hand the solution back to CVXPY; return CVXPY's status and the solve time.
 
-        With a solution, CVXPY's own chain maps Clarabel's primal vector back
-        to the variables (the same values :meth:`cvxpy.Problem.unpack_results`
-        sets), and nothing else is done: the subproblem reads the variables
-        only (its own rows' duals come from ``z`` here), so CVXPY's duals of
-        the convex part, ``cvx.value`` and ``cvx.status`` are not updated.
-        Without one, the full ``unpack_results`` runs, as before."""
+        With a solution, Clarabel's primal vector is mapped back to the
+        variables as CVXPY's chain maps it (the same values
+        :meth:`cvxpy.Problem.unpack_results` sets): by the reshapes
+        :meth:`_plain_primal_map` found, or else by the chain's own inversion
+        without the duals. Nothing else is done: the subproblem reads the
+        variables only (its own rows' duals come from ``z`` here), so CVXPY's
+        duals of the convex part, ``cvx.value`` and ``cvx.status`` are not
+        updated. Without a solution (or with ``primal_only_unpack`` off) the
+        full ``unpack_results`` runs, as before."""
         import clarabel
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 

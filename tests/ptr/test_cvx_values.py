@@ -74,13 +74,18 @@ def test_primal_only_unpack_gives_the_iterates_of_the_full_unpack(make) -> None:
     ``unpack_results``: the same iterates and records, to the bit."""
     problem = make()
     settings = ptr.Settings(max_iterations=6, verbose=False)
-    fast, full = ptr.Solver(problem, settings), ptr.Solver(problem, settings)
+    fast, chain, full = (ptr.Solver(problem, settings) for _ in range(3))
     assert fast.subproblem.direct
+    chain.subproblem._primal_map = []  # no reshapes: the chain's own inversion, without duals
     full.subproblem.primal_only_unpack = False
-    a, b = fast.solve(), full.solve()
-    assert a.iterations == b.iterations > 1
-    for name in ("X", "U", "s", "p"):
-        assert _same(getattr(a, name), getattr(b, name)), name
-    for ra, rb in zip(a.history, b.history, strict=True):
-        assert (ra.accepted, ra.corrected) == (rb.accepted, rb.corrected)
-        assert all(_same(getattr(ra, f), getattr(rb, f)) for f in ("cost", "merit", "predicted", "rho", "vc", "vb"))
+    a, b, c = fast.solve(), full.solve(), chain.solve()
+    assert fast.subproblem._primal_map  # the reshapes were found and used
+    assert a.iterations == b.iterations == c.iterations > 1
+    assert any(r.corrected for r in a.history)  # second-order corrections were solved too
+    for other in (b, c):
+        for name in ("X", "U", "s", "p"):
+            assert _same(getattr(a, name), getattr(other, name)), name
+        for ra, rb in zip(a.history, other.history, strict=True):
+            assert (ra.accepted, ra.corrected) == (rb.accepted, rb.corrected)
+            assert all(_same(getattr(ra, f), getattr(rb, f))
+                       for f in ("cost", "merit", "predicted", "rho", "vc", "vb"))
