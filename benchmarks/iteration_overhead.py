@@ -17,7 +17,8 @@ ms per ``Subproblem.solve`` call beside Clarabel's own time in it.
 With ``--trees A B`` the same measurement runs in a subprocess per source
 tree (``PYTHONPATH`` = the tree), alternating A, B, A, B for ``--rounds``
 rounds (the machine is shared: only ratios within one run mean anything);
-it prints the ratios B / A, and whether every solve's X, U, s, p, iteration
+it prints the least of the rounds and the ratios B / A (wall and CPU time),
+and whether every solve's X, U, s, p, iteration
 count and per-iteration merit agree bit for bit between the trees.
 """
 
@@ -27,7 +28,6 @@ import argparse
 import json
 import os
 import pickle
-import statistics
 import subprocess
 import sys
 import time
@@ -41,28 +41,48 @@ SCENARIO = "problems/monitoring/scenarios/paper_case_study.toml"
 
 # -- worker (one tree) ---------------------------------------------------------
 class _SolveClock:
-    """Wraps ``Subproblem.solve`` to count its calls and their seconds."""
+    """Wraps ``Subproblem.solve`` to count its calls and their seconds (wall
+    and CPU), and Clarabel's solver object to time its setup and solve in CPU
+    seconds (the machine is shared: CPU time moves less with the load)."""
 
     def __init__(self) -> None:
+        import clarabel
+
         from ptr.subproblem import Subproblem
 
-        self.calls, self.seconds, self.backend = 0, 0.0, 0.0
+        self.reset()
         original = Subproblem.solve
         clock = self
 
         def timed(sub):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             sol = original(sub)
             clock.seconds += time.perf_counter() - t0
+            clock.cpu += time.process_time() - c0
             clock.calls += 1
             if np.isfinite(sol.solver_time):
                 clock.backend += sol.solver_time
             return sol
 
         Subproblem.solve = timed
+        solver_class = clarabel.DefaultSolver
+
+        class TimedClarabel:
+            def __init__(self, *args) -> None:
+                c0 = time.process_time()
+                self._solver = solver_class(*args)
+                clock.clarabel_cpu += time.process_time() - c0
+
+            def solve(self):
+                c0 = time.process_time()
+                out = self._solver.solve()
+                clock.clarabel_cpu += time.process_time() - c0
+                return out
+
+        clarabel.DefaultSolver = TimedClarabel
 
     def reset(self) -> None:
-        self.calls, self.seconds, self.backend = 0, 0.0, 0.0
+        self.calls, self.seconds, self.backend, self.cpu, self.clarabel_cpu = 0, 0.0, 0.0, 0.0, 0.0
 
 
 def _sortie_solves(ugv_path: Path) -> dict[str, tuple]:
@@ -139,11 +159,13 @@ def run_worker(cases: list[str], repeats: int, ugv_path: Path, save: Path | None
             pstats.Stats(prof, stream=sys.stderr).sort_stats("cumulative").print_stats(45)
             pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(30)
         clock.reset()
-        totals = {k: 0.0 for k in ("total", "t_discretize", "t_update", "t_solve", "t_solver", "t_other")}
+        totals = {k: 0.0 for k in ("total", "cpu", "t_discretize", "t_update", "t_solve", "t_solver", "t_other")}
         iterations = 0
         for rep in range(repeats):
             for i, (constants, guess) in enumerate(calls):
+                c0 = time.process_time()
                 result = solver.solve(constants=constants, guess=guess)
+                totals["cpu"] += time.process_time() - c0
                 iterations += result.iterations
                 totals["total"] += result.timings["total"]
                 for k in ("t_discretize", "t_update", "t_solve", "t_other"):
@@ -162,6 +184,10 @@ def run_worker(cases: list[str], repeats: int, ugv_path: Path, save: Path | None
             "subproblem_calls": clock.calls,
             "ms_per_subproblem_solve": 1e3 * clock.seconds / max(clock.calls, 1),
             "ms_clarabel_per_subproblem_solve": 1e3 * clock.backend / max(clock.calls, 1),
+            "cpu_ms_per_subproblem_solve": 1e3 * clock.cpu / max(clock.calls, 1),
+            "cpu_ms_clarabel_per_subproblem_solve": 1e3 * clock.clarabel_cpu / max(clock.calls, 1),
+            "cpu_ms_around_clarabel_per_subproblem_solve": 1e3 * (clock.cpu - clock.clarabel_cpu)
+            / max(clock.calls, 1),
         }
     if save is not None:
         np.savez(save, **arrays)
@@ -199,32 +225,37 @@ def run_driver(args: argparse.Namespace) -> None:
             print(f"round {r + 1}: {label} done", file=sys.stderr)
     diff = _identical(tmp / "iteration_overhead_before.npz", tmp / "iteration_overhead_after.npz")
 
-    def median(tree: str, case: str, *keys: str) -> float:
+    def best(tree: str, case: str, *keys: str) -> float:
+        """The least over the rounds (the load of a shared machine only adds time)."""
         vals = []
         for rep in runs[tree]:
             v = rep[case]
             for k in keys:
                 v = v[k]
             vals.append(v)
-        return statistics.median(vals)
+        return min(vals)
 
     rows = [("ms / iteration", ("ms_per_iteration", "total")),
             ("  discretize", ("ms_per_iteration", "t_discretize")),
             ("  update", ("ms_per_iteration", "t_update")),
             ("  solve", ("ms_per_iteration", "t_solve")),
-            ("    of which Clarabel", ("ms_per_iteration", "t_solver")),
+            ("    t_solver (1 solve)", ("ms_per_iteration", "t_solver")),
             ("  other", ("ms_per_iteration", "t_other")),
+            ("CPU ms / iteration", ("ms_per_iteration", "cpu")),
             ("ms / Subproblem.solve", ("ms_per_subproblem_solve",)),
-            ("  of which Clarabel", ("ms_clarabel_per_subproblem_solve",))]
+            ("  Clarabel solve_time", ("ms_clarabel_per_subproblem_solve",)),
+            ("CPU ms / Subproblem.solve", ("cpu_ms_per_subproblem_solve",)),
+            ("  Clarabel setup+solve", ("cpu_ms_clarabel_per_subproblem_solve",)),
+            ("  the rest (Python)", ("cpu_ms_around_clarabel_per_subproblem_solve",))]
     summary = {"before": before, "after": after, "rounds": args.rounds, "repeats": args.repeats, "cases": {}}
     for case in args.cases.split(","):
         it_b = runs[before][0][case]["iterations"]
         it_a = runs[after][0][case]["iterations"]
         print(f"\n{case}: {runs[before][0][case]['solves']} solves, iterations {it_b} before, {it_a} after")
-        print(f"{'':26s}{'before':>10s}{'after':>10s}{'after/before':>14s}")
+        print(f"{'(least of the rounds)':26s}{'before':>10s}{'after':>10s}{'after/before':>14s}")
         summary["cases"][case] = {}
         for label, keys in rows:
-            b, a = median(before, case, *keys), median(after, case, *keys)
+            b, a = best(before, case, *keys), best(after, case, *keys)
             print(f"{label:26s}{b:10.2f}{a:10.2f}{a / b if b else float('nan'):14.2f}")
             summary["cases"][case][label.strip()] = {"before": b, "after": a}
     print("\nbit-identical X, U, s, p, iterations, merit history:", "yes" if not diff else f"NO: {diff[:10]}")
