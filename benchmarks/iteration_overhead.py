@@ -80,6 +80,12 @@ class _SolveClock:
                 return out
 
         clarabel.DefaultSolver = TimedClarabel
+        self._restore = lambda: (setattr(Subproblem, "solve", original),
+                                 setattr(clarabel, "DefaultSolver", solver_class))
+
+    def close(self) -> None:
+        """Put ``Subproblem.solve`` and Clarabel's solver back."""
+        self._restore()
 
     def reset(self) -> None:
         self.calls, self.seconds, self.backend, self.cpu, self.clarabel_cpu = 0, 0.0, 0.0, 0.0, 0.0
@@ -135,7 +141,16 @@ def _toy_solves(name: str) -> tuple:
 
 
 def run_worker(cases: list[str], repeats: int, ugv_path: Path, save: Path | None, profile: str | None) -> dict:
+    """Each case's timings (and, with ``save``, its solutions in an npz)."""
     clock = _SolveClock()
+    try:
+        return _measure(clock, cases, repeats, ugv_path, save, profile)
+    finally:
+        clock.close()
+
+
+def _measure(clock: _SolveClock, cases: list[str], repeats: int, ugv_path: Path, save: Path | None,
+             profile: str | None) -> dict:
     solves: dict[str, tuple] = {}
     if {"launch", "recovery"} & set(cases):
         solves.update(_sortie_solves(ugv_path))
