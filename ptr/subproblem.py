@@ -39,6 +39,7 @@ import scipy.sparse as sp
 
 from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
 from ptr.curvature import Multipliers
+from ptr.cvx_values import ExpressionValues
 from ptr.linearize import Model
 from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
@@ -108,6 +109,37 @@ def _scaled_bounds(
     return out
 
 
+def _assign(slot: cp.Parameter | Values, value: Any) -> None:
+    """``slot.value = value``, skipping CVXPY's check of a parameter's value
+    where it cannot fail: a float64 array of the parameter's shape with no
+    NaN (and no negative entry for a ``nonneg`` one, the only attribute the
+    subproblem's parameters carry) is stored as it is by CVXPY's setter too
+    (it converts nothing, its projection changes nothing), so ``save_value``
+    stores the same object. Anything else goes through the setter, and its
+    error, as before."""
+    if (isinstance(slot, cp.Parameter) and type(value) is np.ndarray and value.dtype == np.float64
+            and value.shape == slot.shape and slot.sparse_idx is None
+            and not any(v for k, v in slot.attributes.items() if k != "nonneg")
+            and not np.isnan(value).any() and (not slot.attributes["nonneg"] or bool((value >= 0).all()))):
+        slot.save_value(value)
+    else:
+        slot.value = value
+
+
+def _set_if_changed(param: cp.Parameter, value: Any) -> None:
+    """``param.value = value`` unless it holds the same values already: the
+    runtime constants and the penalty weights stay the same through a solve,
+    and CVXPY's check of a new value costs more than this comparison."""
+    old, new = param.value, np.asarray(value, dtype=float)
+    if old is None or sp.issparse(old):
+        _assign(param, value)
+        return
+    old = np.asarray(old)
+    # Bit for bit (0.0 and -0.0 differ, an unchanged NaN does not).
+    if old.dtype != new.dtype or old.shape != new.shape or old.tobytes() != new.tobytes():
+        _assign(param, value)
+
+
 def pack(problem: Problem, ref_h: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
     """The packed scaled interval rows ``(x_k, u_k, u_{k+1}, s_k, p)`` and node
     rows ``(x_k, u_k, p)`` of ``ref_h = (Xh, Uh, sh, ph)``."""
@@ -143,6 +175,10 @@ class CurvatureBlock(NamedTuple):
 
 class Subproblem:
     """The parametrized convex subproblem of one :class:`ptr.problem.Problem`."""
+
+    #: Direct path: map a solution back to the variables alone (False: CVXPY's whole
+    #: ``unpack_results``, duals and objective value too; the same variable values).
+    primal_only_unpack: bool = True
 
     def __init__(
         self,
@@ -404,10 +440,16 @@ class Subproblem:
         objective = (self.cost_expr + self.w_vc * self.vc_expr + self.w_vb * self.vb_expr + self.tr_expr
                      + self.curvature_expr)
         self.cvx = cp.Problem(cp.Minimize(objective), constraints)
+        #: The variables a solve sets, and the objective's pieces each solution reports (one pass, exact).
+        self._variables = self.cvx.variables()
+        self._objective_terms = ExpressionValues([self.cost_expr, self.convex_cost_expr, self.vc_expr, self.vb_expr,
+                                                  self.tr_expr, self.curvature_expr])
         self.rows = DirectRows(blocks) if self.direct else None
         #: The last direct solve's conic data, and whether the next solve may reuse it
         #: (set by :meth:`shift_rows`, cleared by any other change of values).
         self._stacked: tuple | None = None
+        #: How a solution maps to the variables (:meth:`_plain_primal_map`; ``[]``: by CVXPY's chain).
+        self._primal_map: list | None = None
         self._offsets_only = False
         if not self.cvx.is_dpp():
             raise ValueError(
@@ -451,6 +493,34 @@ class Subproblem:
             except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
                 raise ValueError(f"Settings.solver_options: {err}") from None
 
+    def _plain_primal_map(self, chain: Any, inverse_data: list, var_id_to_col: dict[int, int],
+                          n: int) -> list[tuple[cp.Variable, int, int]] | None:
+        """``[(variable, offset, size)]`` when CVXPY's chain maps a primal
+        vector ``x`` to every variable as the column-major reshape of
+        ``x[offset:offset + size]`` (checked here on a probe vector: values,
+        shape, dtype and strides), so that a solve can do just that; else
+        ``None``, and each solve runs the chain's own inversion."""
+        probe = np.arange(n, dtype=float) + 0.5
+        solved = SimpleNamespace(x=probe, z=None, s=None, status="Solved", obj_val=0.0, solve_time=0.0, iterations=0)
+        try:
+            solution = chain.invert(solved, inverse_data)
+        except Exception:  # any surprise: keep CVXPY's inversion
+            return None
+        if solution.status not in cp.settings.SOLUTION_PRESENT:
+            return None
+        out = []
+        for var in self._variables:
+            offset, size = var_id_to_col.get(var.id), int(np.prod(var.shape, dtype=int))
+            theirs = solution.primal_vars.get(var.id)
+            if offset is None or not isinstance(theirs, np.ndarray):
+                return None
+            ours = np.reshape(probe[offset:offset + size], var.shape, order="F")
+            if (theirs.shape, theirs.dtype, theirs.strides) != (ours.shape, ours.dtype, ours.strides) or \
+                    not np.array_equal(theirs, ours):
+                return None
+            out.append((var, offset, size))
+        return out
+
     def update(
         self,
         model: Model,
@@ -472,24 +542,24 @@ class Subproblem:
 
         Raises :class:`StructureError` when a left-out column is non-zero."""
         self._offsets_only = False
-        self.dyn_coeff.value = _active(model.dyn_coeff, self.dyn_cols)
-        self.dyn_offset.value = np.asarray(model.dyn_offset, float).copy()
+        _assign(self.dyn_coeff, _active(model.dyn_coeff, self.dyn_cols))
+        _assign(self.dyn_offset, np.asarray(model.dyn_offset, float).copy())
         for G, g0, field_name, i, cols in self.con_groups:
             lin = getattr(model, field_name)[i]
-            G.value = _active(lin.coeff, cols)
-            g0.value = np.asarray(lin.offset, float).copy()
+            _assign(G, _active(lin.coeff, cols))
+            _assign(g0, np.asarray(lin.offset, float).copy())
         for Gc, c0, lin, cols in zip(self.cost_coeff, self.cost_offset, model.costs, self.cost_cols, strict=True):
-            Gc.value = _active(lin.coeff, cols)
-            c0.value = np.asarray(lin.offset)
-        self.w_vc.value = w_vc
-        self.w_vb.value = w_vb
+            _assign(Gc, _active(lin.coeff, cols))
+            _assign(c0, np.asarray(lin.offset))
+        _set_if_changed(self.w_vc, w_vc)
+        _set_if_changed(self.w_vb, w_vb)
         self._set_trust_region(w_tr, ref_h, metric)
         packed = pack(self.problem, ref_h)
         for block in self.curvature_blocks:
             a = block.active.size
             R = np.zeros((packed[block.tag].shape[0], a, a)) if curvature is None else np.asarray(curvature[block.tag])
-            block.coeff.value = R.reshape(-1, a)
-            block.offset.value = -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1)
+            _assign(block.coeff, R.reshape(-1, a))
+            _assign(block.offset, -np.einsum("kij,kj->ki", R, packed[block.tag][:, block.active]).reshape(-1))
         self._set_reference(ref_h, constants)
 
     def _set_reference(self, ref_h: tuple[np.ndarray, ...], constants: dict[str, np.ndarray]) -> None:
@@ -498,13 +568,13 @@ class Subproblem:
         self._offsets_only = False
         sc = self.scaling
         Xh_ref, Uh_ref, sh_ref, ph_ref = ref_h
-        self.ref.X.value = Xh_ref * sc.x_scale + sc.x_center
-        self.ref.U.value = Uh_ref * sc.u_scale + sc.u_center
-        self.ref.s.value = sh_ref * sc.s_scale + sc.s_center
+        _assign(self.ref.X, Xh_ref * sc.x_scale + sc.x_center)
+        _assign(self.ref.U, Uh_ref * sc.u_scale + sc.u_center)
+        _assign(self.ref.s, sh_ref * sc.s_scale + sc.s_center)
         if isinstance(self.ref.p, cp.Parameter):
-            self.ref.p.value = ph_ref * sc.p_scale + sc.p_center
+            _assign(self.ref.p, ph_ref * sc.p_scale + sc.p_center)
         for name, param in self.constants.items():
-            param.value = constants[name]
+            _set_if_changed(param, constants[name])
 
     def _set_trust_region(
         self, w: float, ref_h: tuple[np.ndarray, ...], metric: tuple[np.ndarray, ...] | None
@@ -519,8 +589,8 @@ class Subproblem:
             if param is None:
                 continue
             root = np.sqrt(w * np.asarray(weight, float))
-            param.value = root
-            ref_param.value = root * ref
+            _assign(param, root)
+            _assign(ref_param, root * ref)
 
     def evaluate_at(self, ref_h: tuple[np.ndarray, ...], model: Model, constants: dict[str, np.ndarray],
                     tol: float = 1e-6) -> tuple[float, bool]:
@@ -550,10 +620,10 @@ class Subproblem:
         """Add ``dynamics[N*nx]`` to the dynamics rows' offsets and
         ``constraints[group]`` to the linearized constraint groups' offsets
         (the second-order correction; the next :meth:`update` resets them)."""
-        self.dyn_offset.value = self.dyn_offset.value + np.asarray(dynamics, float)
+        _assign(self.dyn_offset, self.dyn_offset.value + np.asarray(dynamics, float))
         for index, shift in constraints.items():
             g0 = self.con_groups[index][1]
-            g0.value = g0.value + np.asarray(shift, float)
+            _assign(g0, g0.value + np.asarray(shift, float))
         # Only the direct rows' offsets moved: the next solve keeps the rest of its conic data.
         self._offsets_only = self.rows is not None and self._stacked is not None
 
@@ -591,9 +661,19 @@ class Subproblem:
             out[name] = np.asarray(con.dual_value, float).ravel()
         return out
 
-    def _solve_direct(self) -> None:
+    def _solve_direct(self) -> tuple[str, float | None]:
         """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
-        hand the solution back to CVXPY (which sets the variables' values)."""
+        hand the solution back to CVXPY; return CVXPY's status and the solve time.
+
+        With a solution, Clarabel's primal vector is mapped back to the
+        variables as CVXPY's chain maps it (the same values
+        :meth:`cvxpy.Problem.unpack_results` sets): by the reshapes
+        :meth:`_plain_primal_map` found, or else by the chain's own inversion
+        without the duals. Nothing else is done: the subproblem reads the
+        variables only (its own rows' duals come from ``z`` here), so CVXPY's
+        duals of the convex part, ``cvx.value`` and ``cvx.status`` are not
+        updated. Without a solution (or with ``primal_only_unpack`` off) the
+        full ``unpack_results`` runs, as before."""
         import clarabel
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 
@@ -617,6 +697,10 @@ class Subproblem:
             cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
                 [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
             self._stacked = (P, q, A_all, b, z, cones, chain, inverse_data)
+            if self._primal_map is None:  # once, with the solves' own chain and inverse data
+                param_prog = data[cp.settings.PARAM_PROB]
+                self._primal_map = self._plain_primal_map(chain, inverse_data, param_prog.var_id_to_col,
+                                                          param_prog.x.size) or []
         self._offsets_only = False
         b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
         n_zero = z + b_eq.size
@@ -631,6 +715,24 @@ class Subproblem:
         for b in self.rows.blocks:
             self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
             starts[b.equality] += b.rows
+        # (InsufficientProgress: CVXPY's mapping of it depends on the duals.)
+        if self.primal_only_unpack and self._primal_map and str(sol.status) != "InsufficientProgress":
+            from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
+
+            status = CLARABEL.STATUS_MAP.get(str(sol.status), cp.settings.SOLVER_ERROR)
+            if status in cp.settings.SOLUTION_PRESENT:
+                x = sol.x
+                for var, offset, size in self._primal_map:  # what the chain's inversion gives (compile checks)
+                    var.save_value(np.reshape(x[offset:offset + size], var.shape, order="F"))
+                return status, sol.solve_time
+        if self.primal_only_unpack and str(sol.status) != "InsufficientProgress":
+            primal = SimpleNamespace(x=sol.x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
+                                     solve_time=sol.solve_time, iterations=sol.iterations)
+            solution = chain.invert(primal, inverse_data)
+            if solution.status in cp.settings.SOLUTION_PRESENT:
+                for var in self._variables:
+                    var.save_value(solution.primal_vars[var.id])
+                return solution.status, solution.attr.get(cp.settings.SOLVE_TIME)
         # CVXPY's duals: its own rows only.
         keep = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
         ours = SimpleNamespace(
@@ -638,6 +740,8 @@ class Subproblem:
             obj_val=sol.obj_val, solve_time=sol.solve_time, iterations=sol.iterations,
         )
         self.cvx.unpack_results(ours, chain, inverse_data)
+        stats = self.cvx.solver_stats
+        return self.cvx.status, stats.solve_time if stats is not None else None
 
     def solve(self) -> SubproblemSolution:
         """Solve with the configured backend; never raises a solver error."""
@@ -651,20 +755,22 @@ class Subproblem:
                 # reports them (OPTIMAL_INACCURATE) in the log instead.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
                 if self.rows is not None:
-                    self._solve_direct()
+                    cvx_status, seconds = self._solve_direct()
                 else:
                     self.cvx.solve(solver=self.settings.solver.value, **opts)
-            status = map_cvxpy_status(self.cvx.status)
-            message = "" if status.usable else f"CVXPY status {self.cvx.status!r}"
+                    stats = self.cvx.solver_stats
+                    cvx_status, seconds = self.cvx.status, stats.solve_time if stats is not None else None
+            status = map_cvxpy_status(cvx_status)
+            message = "" if status.usable else f"CVXPY status {cvx_status!r}"
         except cp.error.SolverError as err:
-            status, message = SubproblemStatus.FAILED, f"{self.settings.solver.name}: {err}"
-        stats = self.cvx.solver_stats
-        solver_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
+            status, message, seconds = SubproblemStatus.FAILED, f"{self.settings.solver.name}: {err}", None
+        solver_time = float(seconds) if seconds is not None else float("nan")
         if not status.usable or self.Xh.value is None:
             if status.usable:
                 status, message = SubproblemStatus.FAILED, "solver returned no primal solution"
             return SubproblemSolution(status, None, None, None, None, {}, np.nan, np.nan, np.nan, np.nan,
                                       np.nan, solver_time, message)
+        cost, convex_cost, vc_l1, vb_l1, tr_term, curvature = self._objective_terms.values()
         return SubproblemSolution(
             status=status,
             Xh=np.array(self.Xh.value),
@@ -672,15 +778,15 @@ class Subproblem:
             sh=np.array(self.sh.value),
             ph=np.array(self.ph.value) if self.ph is not None else np.zeros(0),
             extra={name: np.array(var.value) for name, var in self.extra.items()},
-            cost=float(self.cost_expr.value),
-            convex_cost=float(self.convex_cost_expr.value),
-            vc_l1=float(self.vc_expr.value),
-            vb_l1=float(self.vb_expr.value),
-            tr_term=float(self.tr_expr.value),
+            cost=float(cost),
+            convex_cost=float(convex_cost),
+            vc_l1=float(vc_l1),
+            vb_l1=float(vb_l1),
+            tr_term=float(tr_term),
             solver_time=solver_time,
             message=message,
             nu=np.array(self.nu_vc.value).reshape(self.problem.N, self.problem.nx),
-            curvature=float(self.curvature_expr.value),
+            curvature=float(curvature),
             vc_max=float(np.max(np.abs(self.nu_vc.value))),
             vb_max=max((float(np.max(np.abs(z.value))) for z, _k in self.buffers), default=0.0),
         )
