@@ -37,6 +37,21 @@ from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
 from ptr.scaling import AffineScaling
 
 
+def constraint_output_sizes(problem: Problem, scaling: AffineScaling) -> list[int]:
+    """Output size of each non-convex constraint of ``problem`` (at the
+    scaling's centre), from its abstract evaluation (``jax.eval_shape``:
+    traced once, nothing run or compiled)."""
+    x, u = jnp.asarray(scaling.x_center), jnp.asarray(scaling.u_center)
+    p, s = jnp.asarray(scaling.p_center), jnp.asarray(scaling.s_center)
+    c = {k: jnp.asarray(v) for k, v in problem.constant_values().items()}
+    sizes = []
+    for con in problem.nonconvex_constraints:
+        args = (x, u, u, s, p, c) if con.per_interval else (x, u, p, c)
+        sizes.append(int(np.prod(jax.eval_shape(con.fn, *args).shape, dtype=int)))
+    return sizes
+
+
+
 @dataclass(frozen=True, eq=False)
 class SharedKernel:
     """A ``per_interval`` constraint function that is one of a family sharing

@@ -40,7 +40,7 @@ from ptr.curvature import (
     make_lagrangian_hessian,
     psd_factor,
 )
-from ptr.linearize import Model, make_model
+from ptr.linearize import Model, constraint_output_sizes, make_model
 from ptr.log import IterationLog
 from ptr.merit import Infeasibility, infeasibility, merit, penalty_weight
 from ptr.problem import Array, Guess, Problem, TimeMode
@@ -225,19 +225,13 @@ class Solver:
 
     def _random_multipliers(self, rng: np.random.Generator) -> Multipliers:
         pb = self.problem
-        sizes = [self._output_size(con) for con in pb.nonconvex_constraints]
+        sizes = constraint_output_sizes(pb, self.scaling)
         return Multipliers(
             rng.normal(size=(pb.N, pb.nx)),
             tuple(rng.normal(size=(pb.N, m * con.on_intervals)) for con, m in zip(pb.nonconvex_constraints, sizes,
                                                                                   strict=True)),
             tuple(rng.normal(size=(pb.N + 1, m)) for m in sizes),
         )
-
-    def _output_size(self, con: Any) -> int:
-        x, u = jnp.asarray(self.scaling.x_center), jnp.asarray(self.scaling.u_center)
-        p, s = jnp.asarray(self.scaling.p_center), jnp.asarray(self.scaling.s_center)
-        c = self._jax_constants(self.problem.constant_values())
-        return int(np.size(con.fn(x, u, u, s, p, c) if con.per_interval else con.fn(x, u, p, c)))
 
     @staticmethod
     def _jax_constants(constants: Mapping[str, Any]) -> dict[str, jax.Array]:

@@ -40,7 +40,7 @@ import scipy.sparse as sp
 from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
 from ptr.curvature import Multipliers
 from ptr.cvx_values import ExpressionValues
-from ptr.linearize import Model
+from ptr.linearize import Model, constraint_output_sizes
 from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
 from ptr.settings import ConvexSolver, Settings
@@ -317,7 +317,7 @@ class Subproblem:
         self.buffers: list[tuple[cp.Variable, ConstraintKind]] = []
         self.buffer_names: list[str] = []
         #: Outputs per point of each non-convex constraint.
-        self.output_sizes = self._output_sizes()
+        self.output_sizes = constraint_output_sizes(problem, scaling)
         for i, (con, m) in enumerate(zip(problem.nonconvex_constraints, self.output_sizes, strict=True)):
             parts = []
             if con.on_nodes:
@@ -457,22 +457,6 @@ class Subproblem:
                 "constraints multiply two parameters (precompute the product as one constant)"
             )
 
-    def _output_sizes(self) -> list[int]:
-        """Output size of each non-convex constraint, by evaluating it once."""
-        import jax.numpy as jnp
-
-        pb = self.problem
-        x = jnp.asarray(self.scaling.x_center)
-        u = jnp.asarray(self.scaling.u_center)
-        p = jnp.asarray(self.scaling.p_center)
-        c = {k: jnp.asarray(v) for k, v in pb.constant_values().items()}
-        s = jnp.asarray(self.scaling.s_center)
-        return [
-            int(np.size(con.fn(x, u, u, s, p, c) if con.per_interval else con.fn(x, u, p, c)))
-            for con in pb.nonconvex_constraints
-        ]
-
-    @property
     def parameter_entries(self) -> int:
         """Scalar entries updated every iteration: CVXPY parameters and direct rows' values."""
         return sum(p.size for p in self.cvx.parameters()) + (self.rows.parameter_entries if self.rows else 0)
