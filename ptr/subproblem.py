@@ -457,6 +457,7 @@ class Subproblem:
                 "constraints multiply two parameters (precompute the product as one constant)"
             )
 
+    @property
     def parameter_entries(self) -> int:
         """Scalar entries updated every iteration: CVXPY parameters and direct rows' values."""
         return sum(p.size for p in self.cvx.parameters()) + (self.rows.parameter_entries if self.rows else 0)
