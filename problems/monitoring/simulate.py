@@ -13,7 +13,7 @@ Every run executes the whole plan file (``ptr-mission-plan/1``) once:
   With a :class:`~problems.monitoring.disturbance.Disturbance` (``simulate_plan(...,
   disturbance=...)``, default None: the above) the UGV is instead a disturbed bicycle driven
   along the plan by a path-following controller, one draw per run; the launch starts from
-  its actual state, the returns track it (:meth:`_Flyer.track_leg_to`, :meth:`_Flyer.law_to`)
+  its actual state, the returns track it (:meth:`_Flyer.track_leg` with the UGV's offset, :meth:`_Flyer.law_to`)
   and the rendezvous is checked against its actual position at ``t_r`` (docs/mission.md,
   "UGV disturbances in simulate").
 * **Launch (step 8).** The UAV starts on the UGV (its position and velocity
@@ -608,36 +608,15 @@ class _Flyer:
             return np.array([ax * self.a_max / n, ay * self.a_max / n])
         return np.array([ax, ay])
 
-    def track_leg(self, leg: Leg, x0: np.ndarray, shift: float = 0.0) -> _Track:
+    def track_leg(self, leg: Leg, x0: np.ndarray, shift: float = 0.0,
+                  offset: Callable[[float], np.ndarray] | None = None) -> _Track:
         """Track ``leg`` (its time points moved by ``shift``) from ``x0``: PD on the exact
-        first-order-hold reference, saturated at ``a_max``, one integration per interval."""
-        y = np.concatenate([x0, [0.0]])
-        pieces = []
-        for k in range(leg.t.size - 1):
-            tk, h = float(leg.t[k]), float(leg.t[k + 1] - leg.t[k])
-            pk, vk, uk = leg.X[k, :2], leg.X[k, 2:], leg.U[k]
-            du = leg.U[k + 1] - uk
+        first-order-hold reference, saturated at ``a_max``, one integration per interval.
 
-            def control(t: float, z: np.ndarray, tk: float = tk, h: float = h, pk=pk, vk=vk, uk=uk,
-                        du=du) -> np.ndarray:
-                tau = t - shift - tk
-                u_ref = uk + du * (tau / h)
-                v_ref = vk + uk * tau + du * (tau * tau / (2 * h))
-                p_ref = pk + vk * tau + uk * (tau * tau / 2) + du * (tau**3 / (6 * h))
-                return self.saturate(u_ref[0] + self.kp * (p_ref[0] - z[0]) + self.kd * (v_ref[0] - z[2]),
-                                     u_ref[1] + self.kp * (p_ref[1] - z[1]) + self.kd * (v_ref[1] - z[3]))
-
-            tr, _ = self.fly(control, tk + shift, tk + h + shift, y, self.samples)
-            y = np.concatenate([tr.X[-1], [0.0]])
-            pieces.append(tr)
-        return _join(pieces)
-
-    def track_leg_to(self, leg: Leg, x0: np.ndarray, offset: Callable[[float], np.ndarray],
-                     shift: float = 0.0) -> _Track:
-        """Track ``leg`` (moved by ``shift``) from ``x0`` toward where the disturbed UGV is: the reference is
-        the leg plus ``sigma(t) D_k``, ``D_k = offset(t_k)`` (the UGV's offset from its plan, read at the
-        start of each leg interval and held over it) and ``sigma`` the smoothstep ``3 tau^2 - 2 tau^3`` over
-        the leg's span (0 at its start, 1 at its end), its derivatives added to the velocity and input
+        With ``offset`` (the disturbed UGV's offset from its plan), toward where the UGV is: the
+        reference is the leg plus ``sigma(t) D_k``, ``D_k = offset(t_k)`` read at the start of each
+        leg interval and held over it, and ``sigma`` the smoothstep ``3 tau^2 - 2 tau^3`` over the
+        leg's span (0 at its start, 1 at its end), its derivatives added to the velocity and input
         references."""
         y = np.concatenate([x0, [0.0]])
         pieces = []
@@ -646,16 +625,19 @@ class _Flyer:
             tk, h = float(leg.t[k]), float(leg.t[k + 1] - leg.t[k])
             pk, vk, uk = leg.X[k, :2], leg.X[k, 2:], leg.U[k]
             du = leg.U[k + 1] - uk
-            D = np.asarray(offset(tk + shift), float)
+            D = None if offset is None else np.asarray(offset(tk + shift), float)
 
             def control(t: float, z: np.ndarray, tk: float = tk, h: float = h, pk=pk, vk=vk, uk=uk,
                         du=du, D=D) -> np.ndarray:
                 tau = t - shift - tk
-                r = min(max((t - shift - t_start) / span, 0.0), 1.0)
-                sig, dsig, ddsig = r * r * (3 - 2 * r), 6 * r * (1 - r) / span, (6 - 12 * r) / (span * span)
-                u_ref = uk + du * (tau / h) + ddsig * D
-                v_ref = vk + uk * tau + du * (tau * tau / (2 * h)) + dsig * D
-                p_ref = pk + vk * tau + uk * (tau * tau / 2) + du * (tau**3 / (6 * h)) + sig * D
+                u_ref = uk + du * (tau / h)
+                v_ref = vk + uk * tau + du * (tau * tau / (2 * h))
+                p_ref = pk + vk * tau + uk * (tau * tau / 2) + du * (tau**3 / (6 * h))
+                if D is not None:
+                    r = min(max((t - shift - t_start) / span, 0.0), 1.0)
+                    u_ref = u_ref + (6 - 12 * r) / (span * span) * D
+                    v_ref = v_ref + 6 * r * (1 - r) / span * D
+                    p_ref = p_ref + r * r * (3 - 2 * r) * D
                 return self.saturate(u_ref[0] + self.kp * (p_ref[0] - z[0]) + self.kd * (v_ref[0] - z[2]),
                                      u_ref[1] + self.kp * (p_ref[1] - z[1]) + self.kd * (v_ref[1] - z[3]))
 
@@ -786,11 +768,11 @@ def _prepare(s: TargetSortie, traj: UgvFlight, flyer: _Flyer) -> _Prepared:
 
 def _prepare_disturbed(s: TargetSortie, traj: UgvFlight, actual: ActualUgv, flyer: _Flyer) -> _Prepared:
     """:func:`_prepare` with the disturbed UGV: the launch from where the UGV really is at ``t_l``, the
-    planned return tracked toward the UGV (:meth:`_Flyer.track_leg_to`), the rendezvous judged at the
+    planned return tracked toward the UGV (:meth:`_Flyer.track_leg` with its offset), the rendezvous judged at the
     UGV's actual position at ``t_r``; ``aim`` (for the law (27)) is the plan's ``p_g(t_r)`` moved by the
     UGV's current offset from its plan."""
     launch, station, sol = _launch_and_station(s, actual.state(s.t_l), flyer)
-    planned_return = flyer.track_leg_to(s.recovery, station.X[-1], actual.offset)
+    planned_return = flyer.track_leg(s.recovery, station.X[-1], offset=actual.offset)
     p_plan = traj.state_before(s.t_r)[:2]
 
     def aim(t: float) -> np.ndarray:
@@ -858,7 +840,7 @@ def _execute(
             leg = flyer.track_leg(s.recovery, y_d[:4], shift=shift)
             ret = _join([leg, flyer.law(prep.p_r, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
         else:
-            leg = flyer.track_leg_to(s.recovery, y_d[:4], prep.offset, shift=shift)
+            leg = flyer.track_leg(s.recovery, y_d[:4], shift=shift, offset=prep.offset)
             ret = _join([leg, flyer.law_to(prep.aim, s.t_r + shift, s.t_r, leg.X[-1])]) if -shift > TIME_TOL else leg
     elif execution.early_return is EarlyReturn.LINEAR_LAW and s.t_r - t_d >= T_rec * (1 - 1e-9):
         mode = ReturnMode.LINEAR_LAW
