@@ -234,11 +234,6 @@ class Solver:
         )
 
     @staticmethod
-    def _jax_constants(constants: Mapping[str, Any]) -> dict[str, jax.Array]:
-        """The constants as jax arrays, for calling a plugin's function outside jit."""
-        return {k: jnp.asarray(v) for k, v in constants.items()}
-
-    @staticmethod
     def _model_args(guess: Guess, constants: Mapping[str, Any]) -> tuple:
         """The arguments of the compiled model and Hessian: ``(X, U, s, p, constants)``.
 
