@@ -351,7 +351,6 @@ class SortiePool:
     manager (the processes end with it)."""
 
     def __init__(self, scenario: Scenario, law: RecoveryLaw, workers: int) -> None:
-        self.workers = workers
         self._tokens = 0
         # "spawn": JAX's threads do not survive a fork.
         self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
