@@ -357,3 +357,22 @@ def dynamics_metric(problem: Problem, dyn_coeff: np.ndarray) -> tuple[np.ndarray
     Wp = col[:, nx + 2 * nu + 1:].sum(axis=0)
     eps = METRIC_FLOOR * float(np.median(Wx))
     return Wx + eps, Wu + eps, Ws + eps, Wp + eps
+
+
+def with_dilation_term(metric: tuple[np.ndarray, ...], s_ref: np.ndarray, s_scale: float,
+                       weight: float) -> tuple[np.ndarray, ...]:
+    """``metric`` (``(Wx, Wu, Ws, Wp)``) with the time dilation's own trust
+    term added: ``weight * ((s_k - s_ref_k) / s_bar)^2`` per interval, with
+    ``s_bar`` the reference's mean dilation ``t_f / N`` (per-interval time
+    dilation, eq. 19), written on the scaled ``s_hat = (s - s_c) / s_scale``.
+
+    The linearization of the dilated dynamics ``s f(x, u)`` errs by
+    ``ds * df``: how far it can be trusted depends on the step in ``s``
+    relative to the mission's own time scale, not on the width of the
+    dilation's bounds, which sets its scaling (a bound of ten times the
+    guess makes a halving of the final time look like a small scaled step).
+    The mean rather than each interval's own dilation, so that an interval
+    free to shrink to zero (``TimeMode.FREE_PER_INTERVAL``) is not frozen."""
+    Wx, Wu, Ws, Wp = metric
+    s_bar = max(float(np.mean(np.abs(np.asarray(s_ref, float)))), 1e-12)
+    return Wx, Wu, np.asarray(Ws, float) + weight * (s_scale / s_bar) ** 2, Wp

@@ -98,6 +98,11 @@ class TrustRegion:
         metric: how the trust region measures a step (:class:`TrustMetric`).
         memory: earlier references the non-monotone test looks back over
             (0: the monotone test).
+        dilation: the weight of the time dilation's own trust term
+            (free final time only; :func:`ptr.curvature.with_dilation_term`):
+            changing an interval's dilation by the fraction ``r`` of the
+            reference's mean dilation adds ``w_tr * dilation * r^2`` to the
+            trust region (0: none, the metric alone).
     """
 
     w_tr: float = 1e-2
@@ -110,6 +115,7 @@ class TrustRegion:
     second_order_correction: bool = True
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
+    dilation: float = 10.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):
@@ -132,6 +138,8 @@ class TrustRegion:
                 "TrustRegion thresholds must satisfy 0 <= accept < shrink < grow < 1, got "
                 f"{self.accept}, {self.shrink}, {self.grow}"
             )
+        if not _is_real(self.dilation) or not self.dilation >= 0:
+            raise ValueError(f"TrustRegion.dilation must be a float >= 0, got {self.dilation!r}")
         if not isinstance(self.memory, int) or isinstance(self.memory, bool) or self.memory < 0:
             raise ValueError(f"TrustRegion.memory must be an int >= 0, got {self.memory!r}")
         if not isinstance(self.second_order_correction, bool):

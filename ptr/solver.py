@@ -39,6 +39,7 @@ from ptr.curvature import (
     free_curvature_entries,
     make_lagrangian_hessian,
     psd_factor,
+    with_dilation_term,
 )
 from ptr.linearize import Model, constraint_output_sizes, make_model
 from ptr.log import IterationLog
@@ -321,6 +322,9 @@ class Solver:
             curvature = self._curvature(state, constants)
             metric = (dynamics_metric(self.problem, state.model.dyn_coeff)
                       if rule.metric is TrustMetric.DYNAMICS else None)
+            if rule.dilation > 0 and self.problem.time_mode is not TimeMode.FIXED:
+                metric = with_dilation_term(metric or tuple(np.ones(np.shape(r)) for r in state.ref_h),
+                                            state.ref.s, self.scaling.s_scale, rule.dilation)
         with timer("update"):
             try:
                 weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,

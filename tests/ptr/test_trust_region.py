@@ -64,6 +64,7 @@ def test_second_order_correction_is_tried_below_grow_only() -> None:
         ({"second_order_correction": 1}, r"second_order_correction must be a bool"),
         ({"memory": -1}, r"TrustRegion.memory must be an int >= 0, got -1"),
         ({"memory": 2.0}, r"TrustRegion.memory must be an int >= 0, got 2.0"),
+        ({"dilation": -1.0}, r"TrustRegion.dilation must be a float >= 0, got -1.0"),
     ],
 )
 def test_trust_region_rejects_bad_values(kw: dict, pattern: str) -> None:
@@ -237,3 +238,46 @@ def test_a_stiffened_trust_region_is_no_stationary_point_for_the_rule() -> None:
     assert takes_refused_step(1e-12, 0.0, state, trial, 0.0, 0.0, settings)
     stiff = state._replace(w_tr=1e4 * settings.trust_region.w_tr)
     assert not takes_refused_step(1e-12, 0.0, stiff, trial, 0.0, 0.0, settings)
+
+
+def test_the_dilation_term_weighs_a_step_by_the_mean_dilation_not_the_bounds() -> None:
+    """``with_dilation_term``: changing one interval's dilation by the
+    fraction r of the mean dilation costs ``dilation * r^2`` in the scaled
+    variable, whatever the dilation's scaling (its bounds) and whatever that
+    interval's own dilation (an interval at zero is not frozen)."""
+    from ptr.curvature import with_dilation_term
+
+    s_ref = np.array([0.0, 1.0, 2.0, 5.0])  # mean 2
+    base = (np.ones((5, 2)), np.ones((5, 1)), np.full(4, 0.5), np.zeros(0))
+    for s_scale in (0.1, 7.0):
+        Wx, Wu, Ws, Wp = with_dilation_term(base, s_ref, s_scale, weight=10.0)
+        assert Wx is base[0] and Wu is base[1] and Wp is base[3]
+        ds = 0.25 * 2.0  # a quarter of the mean dilation
+        np.testing.assert_allclose((Ws - 0.5) * (ds / s_scale) ** 2, 10.0 * 0.25**2)
+
+
+def test_the_dilation_term_keeps_the_first_steps_from_collapsing_the_final_time() -> None:
+    """Minimum time from (0.5, 2) (the zoo's double integrator, moving away
+    from the target): from the straight-line guess the first linearization
+    offers a final time at its lower bound; without the dilation's own trust
+    term PTR takes that step and stops STALLED at an infeasible stationary
+    point of the l1 merit (the virtual control in use); with the default term
+    it converges to the certified optimum. Fixed-time problems are unaffected
+    (the term weighs the dilation only)."""
+    from problems.zoo import by_name
+
+    case = by_name("double_integrator_+0.5_+2")
+    solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
+    default = solver.solve()
+    assert default.converged, default.message
+    assert case.relative_error(default.cost) < 1e-6
+    without = solver.solve(settings=dataclasses.replace(
+        solver.settings, trust_region=dataclasses.replace(solver.settings.trust_region, dilation=0.0)))
+    assert without.status is ptr.Status.STALLED
+    assert without.history[-1].vc > solver.settings.tol_virtual
+    fixed = by_name("lq_oscillator_min_energy")
+    fixed_solver = ptr.Solver(fixed.problem(), ptr.Settings(verbose=False))
+    on = fixed_solver.solve()
+    off = fixed_solver.solve(settings=dataclasses.replace(
+        fixed_solver.settings, trust_region=dataclasses.replace(fixed_solver.settings.trust_region, dilation=0.0)))
+    assert [r.cost for r in on.history] == [r.cost for r in off.history]
