@@ -94,6 +94,20 @@ class DirectRows:
 
     def bind(self, var_id_to_col: dict[int, int], n_cols: int) -> None:
         """Fix the sparsity pattern against CVXPY's variable columns (once, at compile)."""
+        #: Per direct inequality row, its buffer's column (the block's one unit
+        #: term of sign -1), else -1; and the columns of the scaled X, U, s, p.
+        self.buffer_col = np.full(self.n_ineq, -1)
+        self.ref_cols = np.zeros(n_cols, bool)
+        for b in self.blocks:
+            for v in b.ref_vars:
+                start = self._column(var_id_to_col, v, b.name)
+                self.ref_cols[start:start + v.size] = True
+        row0 = 0
+        for b in (b for b in self.blocks if not b.equality):
+            if len(b.units) == 1 and b.units[0][2] == -1.0:
+                var, flat, _sign = b.units[0]
+                self.buffer_col[row0:row0 + b.rows] = self._column(var_id_to_col, var, b.name) + np.asarray(flat, int)
+            row0 += b.rows
         for equality in (True, False):
             rows_l, cols_l, vals_l, slots = [], [], [], []
             row0 = n_values = 0
@@ -156,3 +170,126 @@ class DirectRows:
     def _offsets(part: _Part) -> np.ndarray:
         offsets = [-np.asarray(b.offset.value, float).ravel() for b, _ in part.slots]
         return np.concatenate(offsets) if offsets else np.zeros(0)
+
+
+# -- Row screening ------------------------------------------------------------
+#: A direct inequality row is left out of a solve when, at the reference, it is
+#: below zero by more than ``sum_j |a_rj| delta_j`` (``a_r`` its coefficients on
+#: the scaled ``X, U, s, p``): a step with ``|dz_j| <= delta_j`` cannot reach it,
+#: the row being linear in ``z`` and its buffer only lowering it. ``delta`` is
+#: this factor times the last step's ``|dz|``, entry by entry, floored below (times the trust
+#: region's growth since): a guess about the next step, not a bound on it; what
+#: guarantees the solution is the check of every left-out row after the solve.
+SCREEN_FACTOR = 2.0
+#: ... and each entry's ``|dz_j|`` at least this fraction of the largest of its
+#: component (one state or control over the nodes, ``s`` over the intervals).
+SCREEN_FLOOR = 0.1
+
+
+@dataclass
+class ConicData:
+    """One solve's conic data in full, before any row is left out: CVXPY's
+    ``P`` (upper triangle), ``q``, ``A``, ``b`` with ``zero`` rows in the zero
+    cone and ``nonneg`` in the non-negative cone, then its other ``cones``;
+    and the direct rows ``M_eq``, ``M_in`` (their right-hand sides change
+    alone in the second-order correction, so they are not kept here)."""
+
+    P: sp.csc_array
+    q: np.ndarray
+    A: sp.csc_array
+    b: np.ndarray
+    zero: int
+    nonneg: int
+    cones: list
+    M_eq: sp.csc_array
+    M_in: sp.csr_array
+    #: Per direct inequality row, the column of its buffer when that column can
+    #: go with the row (no other entry than the row's and one CVXPY row
+    #: ``-zeta <= 0`` of its own, nothing in ``P``), else -1; and that CVXPY row.
+    buffer_col: np.ndarray
+    buffer_row: np.ndarray
+
+
+def buffer_pairs(data_A: sp.csc_array, b: np.ndarray, P: sp.csc_array, zero: int, nonneg: int,
+                 buffer_col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(col, row)`` per direct inequality row: its buffer's column and the
+    CVXPY row ``-zeta <= 0`` alone on it, when the two can be left out with the
+    row (the buffer then is 0: its cost is ``w_vb zeta``, it appears nowhere
+    else); ``(-1, -1)`` otherwise."""
+    col = np.asarray(buffer_col, int).copy()
+    row = np.full(col.size, -1)
+    ok = col >= 0
+    c = np.where(ok, col, 0)
+    ok &= np.diff(data_A.indptr)[c] == 1
+    first = data_A.indptr[c]
+    j = np.where(ok, data_A.indices[np.minimum(first, max(data_A.nnz - 1, 0))], 0)
+    row_nnz = np.bincount(data_A.indices, minlength=data_A.shape[0])
+    ok &= (j >= zero) & (j < zero + nonneg) & (row_nnz[j] == 1)
+    ok &= np.where(ok, data_A.data[np.minimum(first, max(data_A.nnz - 1, 0))], 0.0) < 0
+    ok &= b[j] == 0
+    p_cols = np.diff(P.indptr)[c] == 0
+    p_rows = np.bincount(P.indices, minlength=P.shape[0])[c] == 0
+    ok &= p_cols & p_rows
+    col[~ok], row[~ok] = -1, -1
+    row[ok] = j[ok]
+    if np.unique(col[ok]).size != int(ok.sum()):  # two rows on one buffer entry: keep the columns
+        col[:], row[:] = -1, -1
+    return col, row
+
+
+@dataclass
+class Reduced:
+    """The conic data Clarabel is given with some direct inequality rows left
+    out: ``P, q, A, cones``; ``cols``, the columns kept (``None``: all);
+    ``b_index``, where each kept row's right-hand side is in the full stack
+    ``[b_eq, b[:zero], b_in, b[zero:]]``; the kept direct inequality rows."""
+
+    P: sp.csc_array
+    q: np.ndarray
+    A: sp.csc_array
+    cones: list
+    cols: np.ndarray | None
+    b_index: np.ndarray
+    kept_in: np.ndarray
+    n_zero: int
+
+
+def reduce(data: ConicData, keep_in: np.ndarray | None) -> Reduced:
+    """The conic data with the direct inequality rows ``~keep_in`` left out
+    (and their buffers with them where :func:`buffer_pairs` allows); all
+    rows with ``keep_in`` ``None``."""
+    import clarabel
+
+    n_eq, n_in = data.M_eq.shape[0], data.M_in.shape[0]
+    n_zero = data.zero + n_eq
+    if keep_in is None or bool(np.all(keep_in)):
+        keep_in = np.ones(n_in, bool)
+        A_all = sp.vstack([data.M_eq, data.A[:data.zero], data.M_in, data.A[data.zero:]], format="csc")
+        n_nonneg = data.nonneg + n_in
+        b_index = np.arange(A_all.shape[0])
+        P, q, cols = data.P, data.q, None
+    else:
+        dropped = ~keep_in
+        pair = dropped & (data.buffer_col >= 0)
+        cvx_keep = np.ones(data.A.shape[0], bool)
+        cvx_keep[data.buffer_row[pair]] = False
+        col_keep = np.ones(data.A.shape[1], bool)
+        col_keep[data.buffer_col[pair]] = False
+        rows_in = np.flatnonzero(keep_in)
+        cvx_rows = np.flatnonzero(cvx_keep)
+        A_cvx = sp.csr_array(data.A)[cvx_rows] if not cvx_keep.all() else data.A
+        zero = data.zero  # the buffer rows are all non-negative ones
+        A_all = sp.vstack([data.M_eq, A_cvx[:zero], data.M_in[rows_in], A_cvx[zero:]], format="csc")
+        n_nonneg = data.nonneg - int(pair.sum()) + rows_in.size
+        b_index = np.concatenate([np.arange(n_eq), n_eq + cvx_rows[:zero], n_zero + rows_in,
+                                  n_zero + n_in + cvx_rows[zero:] - zero])
+        if col_keep.all():
+            P, q, cols = data.P, data.q, None
+        else:
+            cols = np.flatnonzero(col_keep)
+            A_all = A_all[:, cols]
+            P = sp.csc_array(sp.csc_array(data.P[cols])[:, cols])
+            q = data.q[cols]
+    cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
+        [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + data.cones
+    return Reduced(P, q, sp.csc_array(A_all), cones, cols, b_index, keep_in, n_zero)

@@ -205,6 +205,12 @@ class Settings:
         direct_rows: with Clarabel, keep the rows that change every iteration
             out of CVXPY and stack them straight onto its conic data
             (:mod:`ptr.assembly`). Other backends always take the CVXPY path.
+        screen_rows: with the direct rows, give Clarabel only the linearized
+            inequality rows a step could reach from the reference (a bound
+            from the last step's length); after the solve every row left out
+            is evaluated at the solution and, if one is violated, put back and
+            the subproblem solved again: the solution meets every row, as
+            without screening, and a left-out row's multiplier is 0.
         solver: convex backend.
         solver_options: passed to the backend.
         verbose: print the iteration table.
@@ -222,6 +228,7 @@ class Settings:
     rk4_substeps: int = field(default=10, metadata=_COMPILED)
     sparse_jacobians: bool = field(default=True, metadata=_COMPILED)
     direct_rows: bool = field(default=True, metadata=_COMPILED)
+    screen_rows: bool = field(default=True, metadata=_COMPILED)
     solver: ConvexSolver = field(default=ConvexSolver.CLARABEL, metadata=_COMPILED)
     solver_options: Mapping[str, Any] = field(default_factory=dict, metadata=_COMPILED)
     verbose: bool = True
@@ -241,7 +248,7 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float >= 0, got {value!r}")
         if not isinstance(self.trust_region, TrustRegion):
             raise ValueError(f"Settings.trust_region must be a ptr.TrustRegion, got {self.trust_region!r}")
-        for name in ("curvature", "sparse_jacobians", "direct_rows", "verbose"):
+        for name in ("curvature", "sparse_jacobians", "direct_rows", "screen_rows", "verbose"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):

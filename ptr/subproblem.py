@@ -37,7 +37,17 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from ptr.assembly import DirectRows, RowBlock, Values, fortran_index
+from ptr.assembly import (
+    SCREEN_FACTOR,
+    SCREEN_FLOOR,
+    ConicData,
+    DirectRows,
+    RowBlock,
+    Values,
+    buffer_pairs,
+    fortran_index,
+    reduce,
+)
 from ptr.curvature import Multipliers
 from ptr.cvx_values import ExpressionValues
 from ptr.linearize import Model, constraint_output_sizes
@@ -148,6 +158,13 @@ def pack(problem: Problem, ref_h: tuple[np.ndarray, ...]) -> dict[str, np.ndarra
     Z = np.concatenate([Xh[:-1], Uh[:-1], Uh[1:], sh[:, None], np.broadcast_to(ph, (N, ph.size))], axis=1)
     Zn = np.concatenate([Xh, Uh, np.broadcast_to(ph, (N + 1, ph.size))], axis=1)
     return {"intervals": Z, "nodes": Zn}
+
+
+def _same_rows(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    """Whether two screenings keep the same rows (``None``: all)."""
+    if a is None or b is None:
+        return (a is None or bool(a.all())) and (b is None or bool(b.all()))
+    return bool(np.array_equal(a, b))
 
 
 def _active(coeff: np.ndarray, cols: Columns) -> np.ndarray:
@@ -451,6 +468,18 @@ class Subproblem:
         #: How a solution maps to the variables (:meth:`_plain_primal_map`; ``[]``: by CVXPY's chain).
         self._primal_map: list | None = None
         self._offsets_only = False
+        #: Row screening (``Settings.screen_rows``, direct rows only): the direct
+        #: inequality rows the last solve kept (``None``: all), the conic data it
+        #: gave Clarabel, the scaled reference as a primal vector, the last step's
+        #: ``|dz|_inf`` with its trust-region weight, and counts.
+        self.screen = self.rows is not None and settings.screen_rows and self.rows.n_ineq > 0
+        self._kept: np.ndarray | None = None
+        self._ref_h: tuple[np.ndarray, ...] | None = None
+        self._reduced = None
+        self._x_ref: np.ndarray | None = None
+        self._last_step: tuple[np.ndarray, float] | None = None
+        self._w_tr = 1.0
+        self.screen_stats = {"solves": 0, "re_solves": 0, "rows_left_out": 0}
         if not self.cvx.is_dpp():
             raise ValueError(
                 f"Problem {problem.name!r}: the convex subproblem is not DPP; a plugin's convex cost or "
@@ -473,6 +502,7 @@ class Subproblem:
 
             param_prog = data[cp.settings.PARAM_PROB]
             self.rows.bind(param_prog.var_id_to_col, param_prog.x.size)
+            self._var_cols = dict(param_prog.var_id_to_col)
             try:
                 self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
             except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
@@ -539,6 +569,7 @@ class Subproblem:
         _set_if_changed(self.w_vc, w_vc)
         _set_if_changed(self.w_vb, w_vb)
         self._set_trust_region(w_tr, ref_h, metric)
+        self._ref_h, self._w_tr = tuple(ref_h), float(w_tr)
         packed = pack(self.problem, ref_h)
         for block in self.curvature_blocks:
             a = block.active.size
@@ -646,6 +677,53 @@ class Subproblem:
             out[name] = np.asarray(con.dual_value, float).ravel()
         return out
 
+    def _reference_vector(self, n: int) -> np.ndarray:
+        """The scaled reference of the last :meth:`update` as CVXPY's primal
+        vector (its buffers and every other variable 0)."""
+        x = np.zeros(n)
+        if self._ref_h is None:
+            return x
+        for var, value in zip((self.Xh, self.Uh, self.sh, self.ph), self._ref_h, strict=True):
+            if var is not None:
+                start = self._var_cols[var.id]
+                x[start:start + var.size] = np.ravel(np.asarray(value, float), order="F")
+        return x
+
+    def _step_bound(self, dz: np.ndarray) -> np.ndarray:
+        """Per entry of the scaled ``X, U, s`` (0 elsewhere): ``max(|dz_j|,
+        SCREEN_FLOOR * the largest |dz| of the same component)``, the component
+        a state or control over the nodes, ``s`` over the intervals (each
+        parameter its own): a step moves about where the last one did, and each
+        component at least a little everywhere."""
+        out = np.zeros_like(dz)
+        for var in (self.Xh, self.Uh, self.sh, self.ph):
+            if var is None or not var.size:
+                continue
+            start = self._var_cols[var.id]
+            block = dz[start:start + var.size]
+            if var is self.ph:
+                out[start:start + var.size] = block
+                continue
+            block = block.reshape((var.shape[0], -1), order="F")
+            out[start:start + var.size] = np.maximum(block, SCREEN_FLOOR * block.max(axis=0)).ravel(order="F")
+        return out
+
+    def _screen(self, conic: ConicData, b_in: np.ndarray) -> np.ndarray | None:
+        """The direct inequality rows to give Clarabel (``None``: all): those a
+        step with ``|dz_j| <= delta_j`` for every entry could reach from the
+        reference (see :data:`ptr.assembly.SCREEN_FACTOR`), ``delta`` from the
+        last step's ``|dz|``; all of them for the first solve."""
+        if self._last_step is None:
+            return None
+        step, w_last = self._last_step
+        growth = max(1.0, w_last / self._w_tr) if self._w_tr > 0 else np.inf
+        if not np.isfinite(growth) or step.size != self._x_ref.size:
+            return None
+        value = conic.M_in @ self._x_ref - b_in
+        reach = abs(conic.M_in) @ (SCREEN_FACTOR * growth * step)
+        keep = ~(value < -reach)  # NaN: kept
+        return None if bool(keep.all()) else keep
+
     def _solve_direct(self) -> tuple[str, float | None]:
         """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
         hand the solution back to CVXPY; return CVXPY's status and the solve time.
@@ -665,8 +743,9 @@ class Subproblem:
         if self._offsets_only:
             # The second-order correction: CVXPY's data and the rows' coefficients are
             # those of the last solve; only the right-hand side of the direct rows moved.
-            P, q, A_all, b, z, cones, chain, inverse_data = self._stacked
+            conic, b, chain, inverse_data = self._stacked
             b_eq, b_in = self.rows.offsets()
+            keep = self._kept
         else:
             data, chain, inverse_data = self.cvx.get_problem_data(
                 ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
@@ -674,55 +753,102 @@ class Subproblem:
             A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
             P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
             M_eq, b_eq, M_in, b_in = self.rows.assemble()
-            z = dims.zero
-            A_all = sp.vstack([M_eq, A[:z], M_in, A[z:]], format="csc")
             rest = [c for c in dims_to_solver_cones(dims)
                     if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
-            n_zero, n_nonneg = z + b_eq.size, dims.nonneg + b_in.size
-            cones = ([clarabel.ZeroConeT(n_zero)] if n_zero else []) + (
-                [clarabel.NonnegativeConeT(n_nonneg)] if n_nonneg else []) + rest
-            self._stacked = (P, q, A_all, b, z, cones, chain, inverse_data)
+            A = sp.csc_array(A)
+            if self.screen:
+                col, row = buffer_pairs(A, b, P, dims.zero, dims.nonneg, self.rows.buffer_col)
+            else:
+                col = row = np.full(self.rows.n_ineq, -1)
+            conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq.copy(), sp.csr_array(M_in), col, row)
+            self._stacked = (conic, b, chain, inverse_data)
+            self._reduced = None
             if self._primal_map is None:  # once, with the solves' own chain and inverse data
                 param_prog = data[cp.settings.PARAM_PROB]
                 self._primal_map = self._plain_primal_map(chain, inverse_data, param_prog.var_id_to_col,
                                                           param_prog.x.size) or []
+            self._x_ref = self._reference_vector(A.shape[1])
+            keep = self._screen(conic, b_in) if self.screen else None
         self._offsets_only = False
+        z = conic.zero
         b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
-        n_zero = z + b_eq.size
-        try:
-            sol = clarabel.DefaultSolver(P, q, A_all, b_all, cones, self._clarabel_settings).solve()
-        except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)
-            raise cp.error.SolverError(str(err)) from err
+        seconds = 0.0
+        self.screen_stats["solves"] += 1
+        while True:
+            red = self._reduced if self._reduced is not None and _same_rows(self._reduced.kept_in, keep) else None
+            if red is None:
+                red = self._reduced = reduce(conic, keep)
+            try:
+                sol = clarabel.DefaultSolver(red.P, red.q, red.A, b_all[red.b_index], red.cones,
+                                             self._clarabel_settings).solve()
+            except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)
+                raise cp.error.SolverError(str(err)) from err
+            seconds += sol.solve_time
+            x = np.asarray(sol.x, float)
+            if red.cols is not None:
+                x = np.zeros(conic.A.shape[1])
+                x[red.cols] = sol.x
+            if keep is None or bool(keep.all()):
+                break
+            if str(sol.status) not in ("Solved", "AlmostSolved"):
+                keep = None  # whatever went wrong, the full problem decides, as without screening
+            else:
+                # Every row left out, at the solution: the solution stands only if it meets them all.
+                out = np.flatnonzero(~keep)
+                value = conic.M_in[out] @ x - b_in[out]
+                if not bool((value > 0).any()):
+                    break
+                # Back in: the violated rows and those within reach of a step like this one.
+                step = self._step_bound(np.abs(x - self._x_ref))
+                reach = abs(conic.M_in[out]) @ (SCREEN_FACTOR * step)
+                keep = keep.copy()
+                keep[out[(value > 0) | (value > -reach)]] = True
+            self.screen_stats["re_solves"] += 1
+        self._kept = keep
+        if self.screen:
+            self._last_step = (self._step_bound(np.abs(x - self._x_ref)), self._w_tr)
+            kept_rows = self.rows.n_ineq if keep is None else int(keep.sum())
+            self.screen_stats["rows_left_out"] += self.rows.n_ineq - kept_rows
+        n_zero = red.n_zero
+        # Solution vectors over every row (a row left out: dual 0, slack b - A x).
+        z_all, s_all = np.zeros(b_all.size), np.zeros(b_all.size)
+        z_all[red.b_index], s_all[red.b_index] = sol.z, sol.s
+        if red.b_index.size < b_all.size:
+            gone = np.ones(b_all.size, bool)
+            gone[red.b_index] = False
+            idx = np.flatnonzero(gone)
+            direct = idx[(idx >= n_zero) & (idx < n_zero + b_in.size)]
+            s_all[direct] = b_in[direct - n_zero] - conic.M_in[direct - n_zero] @ x
+            cvx_rows = idx[idx >= n_zero + b_in.size] - n_zero - b_in.size + z
+            s_all[idx[idx >= n_zero + b_in.size]] = b[cvx_rows] - conic.A[cvx_rows] @ x
         # The direct rows' duals (Lagrangian + y . row), by block name.
-        z_all = np.asarray(sol.z)
         starts = {True: 0, False: n_zero}
         self.row_duals = {}
-        for b in self.rows.blocks:
-            self.row_duals[b.name] = z_all[starts[b.equality]:starts[b.equality] + b.rows].copy()
-            starts[b.equality] += b.rows
+        for blk in self.rows.blocks:
+            self.row_duals[blk.name] = z_all[starts[blk.equality]:starts[blk.equality] + blk.rows].copy()
+            starts[blk.equality] += blk.rows
         # (InsufficientProgress: CVXPY's mapping of it depends on the duals.)
         if self.primal_only_unpack and self._primal_map and str(sol.status) != "InsufficientProgress":
             from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
 
             status = CLARABEL.STATUS_MAP.get(str(sol.status), cp.settings.SOLVER_ERROR)
             if status in cp.settings.SOLUTION_PRESENT:
-                x = sol.x
                 for var, offset, size in self._primal_map:  # what the chain's inversion gives (compile checks)
                     var.save_value(np.reshape(x[offset:offset + size], var.shape, order="F"))
-                return status, sol.solve_time
+                return status, seconds
         if self.primal_only_unpack and str(sol.status) != "InsufficientProgress":
-            primal = SimpleNamespace(x=sol.x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
-                                     solve_time=sol.solve_time, iterations=sol.iterations)
+            primal = SimpleNamespace(x=x, z=None, s=None, status=sol.status, obj_val=sol.obj_val,
+                                     solve_time=seconds, iterations=sol.iterations)
             solution = chain.invert(primal, inverse_data)
             if solution.status in cp.settings.SOLUTION_PRESENT:
                 for var in self._variables:
                     var.save_value(solution.primal_vars[var.id])
                 return solution.status, solution.attr.get(cp.settings.SOLVE_TIME)
         # CVXPY's duals: its own rows only.
-        keep = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
+        theirs = np.r_[b_eq.size:b_eq.size + z, n_zero + b_in.size:b_all.size]
         ours = SimpleNamespace(
-            x=sol.x, z=np.asarray(sol.z)[keep], s=np.asarray(sol.s)[keep], status=sol.status,
-            obj_val=sol.obj_val, solve_time=sol.solve_time, iterations=sol.iterations,
+            x=x, z=z_all[theirs], s=s_all[theirs], status=sol.status,
+            obj_val=sol.obj_val, solve_time=seconds, iterations=sol.iterations,
         )
         self.cvx.unpack_results(ours, chain, inverse_data)
         stats = self.cvx.solver_stats
