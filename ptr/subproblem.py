@@ -196,6 +196,9 @@ class Subproblem:
     #: Direct path: map a solution back to the variables alone (False: CVXPY's whole
     #: ``unpack_results``, duals and objective value too; the same variable values).
     primal_only_unpack: bool = True
+    #: Row screening: check every left-out row at the solution and solve again
+    #: with the violated ones (False only to show, in a test, what it guards).
+    screen_check: bool = True
 
     def __init__(
         self,
@@ -788,7 +791,7 @@ class Subproblem:
             if red.cols is not None:
                 x = np.zeros(conic.A.shape[1])
                 x[red.cols] = sol.x
-            if keep is None or bool(keep.all()):
+            if keep is None or bool(keep.all()) or not self.screen_check:
                 break
             if str(sol.status) not in ("Solved", "AlmostSolved"):
                 keep = None  # whatever went wrong, the full problem decides, as without screening

@@ -51,7 +51,8 @@ def test_direct_rows_solve_the_same_subproblems_as_cvxpy(make) -> None:
     """Three PTR iterations, each path from the same guess: the iterates agree
     to the interior-point tolerance, iteration by iteration."""
     problem = make()
-    settings = ptr.Settings(max_iterations=3, tol_optimality=0.0, verbose=False)
+    # The assembly alone: row screening is tested in tests/ptr/test_screening.py.
+    settings = ptr.Settings(max_iterations=3, tol_optimality=0.0, verbose=False, screen_rows=False)
     direct = ptr.Solver(problem, settings)
     through_cvxpy = ptr.Solver(problem, dataclasses.replace(settings, direct_rows=False))
     assert direct.subproblem.direct and not through_cvxpy.subproblem.direct
@@ -78,7 +79,7 @@ def test_a_shifted_solve_reuses_the_data_and_solves_the_shifted_subproblem(make)
     solve the same shifted subproblem as the CVXPY path, and a fresh
     ``update`` must not reuse anything."""
     problem = make()
-    solvers = [ptr.Solver(problem, ptr.Settings(verbose=False, direct_rows=d)) for d in (True, False)]
+    solvers = [ptr.Solver(problem, ptr.Settings(verbose=False, direct_rows=d, screen_rows=False)) for d in (True, False)]
     guess = problem.guess({})
     rng = np.random.default_rng(3)
     shifted = []
@@ -104,7 +105,8 @@ def test_a_shifted_solve_reuses_the_data_and_solves_the_shifted_subproblem(make)
 
 def test_direct_rows_converge_to_the_same_plan() -> None:
     problem = unicycle_obstacles.make()
-    settings = ptr.Settings(verbose=False)
+    # The assembly alone (row screening changes the KKT system: tests/ptr/test_screening.py).
+    settings = ptr.Settings(verbose=False, screen_rows=False)
     a = ptr.Solver(problem, settings).solve()
     b = ptr.Solver(problem, dataclasses.replace(settings, direct_rows=False)).solve()
     assert a.converged and b.converged
