@@ -29,7 +29,7 @@ FEASIBILITY = 1e-6
 REINTEGRATION = 1e-6
 
 
-def run_case(case, repeats: int) -> dict:
+def run_case(case, repeats: int, screen_rows: bool = True) -> dict:
     """Build, solve once, solve ``repeats`` times warm, and check the median solve independently."""
     import ptr
     from benchmarks.zoo_checks import constraint_violations, recomputed_cost
@@ -37,7 +37,7 @@ def run_case(case, repeats: int) -> dict:
 
     problem = case.problem()
     t0 = time.perf_counter()
-    solver = ptr.Solver(problem, ptr.Settings(verbose=False))
+    solver = ptr.Solver(problem, ptr.Settings(verbose=False, screen_rows=screen_rows))
     build = time.perf_counter() - t0
     first = solver.solve()
     warm = [solver.solve() for _ in range(repeats)]
@@ -87,6 +87,7 @@ def main() -> None:
     parser.add_argument("--only", default=None, help="comma-separated case names (default: all)")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/zoo.json")
+    parser.add_argument("--no-screen-rows", action="store_true", help="Settings(screen_rows=False) (issue 14)")
     args = parser.parse_args()
     names = args.only.split(",") if args.only else None
     known = {c.name for c in CASES}
@@ -96,7 +97,7 @@ def main() -> None:
     for case in CASES:
         if names is not None and case.name not in names:
             continue
-        row = run_case(case, args.repeats)
+        row = run_case(case, args.repeats, not args.no_screen_rows)
         rows.append(row)
         print(f"{row['case']:40s} {row['status']:>15s} {row['iterations']:4d} {row['cost']:14.8g} "
               f"{row['optimum']:14.8g} {row['relative_error']:9.1e} {'pass' if row['passes'] else 'FAIL'} "

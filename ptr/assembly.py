@@ -138,6 +138,10 @@ class DirectRows:
                 raise RuntimeError("direct rows: two terms of one row name the same variable entry")
             values = np.concatenate(vals_l) if vals_l else np.zeros(0)
             self._parts[equality] = _Part(pattern, pattern.data.astype(np.int64) - 1, values, slots)
+        # A buffer column that any other direct row reads cannot be left out with its row.
+        uses = sum(np.bincount(p.matrix.tocoo().col, minlength=n_cols)
+                   for p in self._parts.values())
+        self.buffer_col[(self.buffer_col >= 0) & (uses[np.maximum(self.buffer_col, 0)] != 1)] = -1
 
     @staticmethod
     def _column(var_id_to_col: dict[int, int], var: cp.Variable, block: str) -> int:
@@ -202,7 +206,7 @@ class ConicData:
     nonneg: int
     cones: list
     M_eq: sp.csc_array
-    M_in: sp.csr_array
+    M_in: sp.csr_array | sp.csc_array  # CSR when rows may be left out
     #: Per direct inequality row, the column of its buffer when that column can
     #: go with the row (no other entry than the row's and one CVXPY row
     #: ``-zeta <= 0`` of its own, nothing in ``P``), else -1; and that CVXPY row.

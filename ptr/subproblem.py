@@ -763,7 +763,8 @@ class Subproblem:
                 col, row = buffer_pairs(A, b, P, dims.zero, dims.nonneg, self.rows.buffer_col)
             else:
                 col = row = np.full(self.rows.n_ineq, -1)
-            conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq.copy(), sp.csr_array(M_in), col, row)
+            conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq,
+                              sp.csr_array(M_in) if self.screen else M_in, col, row)
             self._stacked = (conic, b, chain, inverse_data)
             self._reduced = None
             if self._primal_map is None:  # once, with the solves' own chain and inverse data

@@ -79,7 +79,8 @@ def test_a_shifted_solve_reuses_the_data_and_solves_the_shifted_subproblem(make)
     solve the same shifted subproblem as the CVXPY path, and a fresh
     ``update`` must not reuse anything."""
     problem = make()
-    solvers = [ptr.Solver(problem, ptr.Settings(verbose=False, direct_rows=d, screen_rows=False)) for d in (True, False)]
+    solvers = [ptr.Solver(problem, ptr.Settings(verbose=False, direct_rows=d, screen_rows=False))
+               for d in (True, False)]
     guess = problem.guess({})
     rng = np.random.default_rng(3)
     shifted = []

@@ -119,7 +119,7 @@ def _two_solves(screen: bool, check: bool = True):
 
 
 def test_a_left_out_row_violated_by_the_solve_is_put_back() -> None:
-    X_full, sub_full = _two_solves(screen=False)
+    X_full, _ = _two_solves(screen=False)
     X, sub = _two_solves(screen=True)
     assert sub.screen_stats["re_solves"] >= 1  # the first solve of the second subproblem broke the wall
     assert np.max(X) <= 2.0 + 1e-7  # the returned solution meets every row
