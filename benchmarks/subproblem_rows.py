@@ -71,7 +71,7 @@ class _Recorder:
                 c0 = time.process_time()
                 self._solver = solver_class(P, q, A, b, cones, settings)
                 self.setup = time.process_time() - c0
-                self.data = (A, b, cones) if keep_data else None
+                self.data = (A, b, cones, P, q, settings) if keep_data else None
                 self.rows = A.shape[0]
 
             def solve(self):
@@ -79,13 +79,15 @@ class _Recorder:
                 out = self._solver.solve()
                 entry = {"setup": self.setup, "solve": time.process_time() - c0, "rows": self.rows}
                 if self.data is not None:
-                    entry.update(A=self.data[0], b=self.data[1], cones=self.data[2], x=np.array(out.x),
-                                 s=np.array(out.s), ref=rec.ref)
+                    entry.update(A=self.data[0], b=self.data[1], cones=self.data[2], P=self.data[3], q=self.data[4],
+                                 settings=self.data[5], x=np.array(out.x), s=np.array(out.s), ref=rec.ref)
                 rec.solves.append(entry)
                 return out
 
         clarabel.DefaultSolver = Timed
         Subproblem.update = recorded_update
+        self.close = lambda: (setattr(clarabel, "DefaultSolver", solver_class),
+                              setattr(Subproblem, "update", update))
 
 
 def _ref_vector(sub, ref_h, n: int) -> np.ndarray:
@@ -166,12 +168,63 @@ def rows_table(seed: int | None) -> dict:
     for st in stats.values():
         for key in [*(f"inactive>{t:g}" for t in THRESHOLDS), "unreachable"]:
             st[key] = st[key] / st["solves"] if st["inequality"] else None
+    rec.close()
     times = [(e["rows"], e["setup"], e["solve"]) for e in rec.solves]
+    timing = time_vs_rows(rec.solves[len(rec.solves) // 2], n_eq, n_in)
     del clarabel
     return {"scenario": "reference" if seed is None else f"broad-{seed}", "iterations": result.iterations,
             "T_f": float(result.tf), "status": result.status.label, "solves": len(rec.solves), "blocks": stats,
             "clarabel_ms_setup": 1e3 * float(np.mean([t[1] for t in times])),
-            "clarabel_ms_solve": 1e3 * float(np.mean([t[2] for t in times])), "rows_per_solve": times[0][0]}
+            "clarabel_ms_solve": 1e3 * float(np.mean([t[2] for t in times])), "rows_per_solve": times[0][0],
+            "time_vs_rows": timing}
+
+
+def time_vs_rows(entry: dict, n_eq: int, n_in: int, repeats: int = 3) -> list[dict]:
+    """Clarabel's CPU ms (setup + solve, least of ``repeats``) on one recorded
+    solve with a growing share of its inactive direct inequality rows (distance
+    above 1e-3) left out, farthest first; each with the row's buffer column and
+    its row ``-zeta <= 0`` kept, and left out with it."""
+    import clarabel
+    import scipy.sparse as sp
+
+    A, b, cones, P, q, settings = (entry[k] for k in ("A", "b", "cones", "P", "q", "settings"))
+    A = sp.csr_array(A)
+    z = cones[0].dim if isinstance(cones[0], clarabel.ZeroConeT) else 0
+    norms = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
+    lo, hi = z, z + n_in
+    dist = entry["s"][lo:hi] / np.maximum(norms[lo:hi], 1e-300)
+    order = np.argsort(-dist)
+    inactive = int(np.sum(dist > 1e-3))
+    Acsc = sp.csc_array(A)
+    single = {int(A.indices[A.indptr[r]]): r for r in np.flatnonzero(np.diff(A.indptr) == 1) if r >= hi}
+    nn = next(i for i, c in enumerate(cones) if isinstance(c, clarabel.NonnegativeConeT))
+    out = []
+    for share in (0.0, 0.25, 0.5, 0.75, 1.0):
+        drop_rows = lo + order[:round(share * inactive)]
+        for with_buffers in (False, True):
+            if share == 0.0 and with_buffers:
+                continue
+            rows = np.ones(A.shape[0], bool)
+            rows[drop_rows] = False
+            cols = np.ones(A.shape[1], bool)
+            if with_buffers:
+                for r in drop_rows:
+                    for c in A.indices[A.indptr[r]:A.indptr[r + 1]]:
+                        if Acsc.indptr[c + 1] - Acsc.indptr[c] == 2 and int(c) in single:
+                            cols[c], rows[single[int(c)]] = False, False
+            cones_r = list(cones)
+            cones_r[nn] = clarabel.NonnegativeConeT(cones[nn].dim - int((~rows).sum()))
+            P_r = sp.csc_array(sp.csc_array(P)[cols][:, cols])
+            A_r = sp.csc_array(A[rows][:, cols])
+            best, it = np.inf, 0
+            for _ in range(repeats):
+                c0 = time.process_time()
+                sol = clarabel.DefaultSolver(P_r, q[cols], A_r, b[rows], cones_r, settings).solve()
+                best, it = min(best, time.process_time() - c0), sol.iterations
+            out.append({"left_out": int(drop_rows.size), "buffers_too": with_buffers, "rows": int(rows.sum()),
+                        "columns": int(cols.sum()), "ms": 1e3 * best, "clarabel_iterations": it,
+                        "status": str(sol.status)})
+    return out
 
 
 def sp_csr(A):
@@ -209,6 +262,7 @@ def screening_case(seed: int | None, screen: bool) -> dict:
     c0, t0 = time.process_time(), time.perf_counter()
     result = solver.solve()
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    rec.close()
     sub = solver.subproblem
     n = result.iterations
     return {"scenario": "reference" if seed is None else f"broad-{seed}", "screen": screen,
@@ -243,6 +297,11 @@ def main(argv: list[str] | None = None) -> int:
                             for t in THRESHOLDS)
             un = f"{100 * st['unreachable']:7.1f}%" if st["inequality"] else ""
             print(f"{name:<34} {st['rows']:>6} {frac} {un:>8}")
+        print("| direct rows left out | buffers too | rows | columns | Clarabel CPU ms | iterations |")
+        print("| ---: | --- | ---: | ---: | ---: | ---: |")
+        for t in out["time_vs_rows"]:
+            print(f"| {t['left_out']} | {'yes' if t['buffers_too'] else 'no'} | {t['rows']} | {t['columns']} "
+                  f"| {t['ms']:.1f} | {t['clarabel_iterations']} |")
         return 0
     if args.case:
         seed, screen = args.case.split(",")
