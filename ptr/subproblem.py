@@ -23,7 +23,10 @@ CVXPY's conic data at each solve (:mod:`ptr.assembly` says why). Otherwise
 every product of a parameter with a variable is a single elementwise
 ``multiply`` of a parameter matrix with a row-gathered variable matrix, so the
 whole problem is vectorized (no per-node Python loop). Either way only values
-change between iterations and between solves.
+change between iterations and between solves. With the direct rows, the
+linearized inequality rows a step cannot reach from the reference may be left
+out of a solve (``Settings.screen_rows``): every one of them is checked at the
+solution, and put back if violated, so the solution is the full subproblem's.
 """
 
 from __future__ import annotations
@@ -474,7 +477,7 @@ class Subproblem:
         #: Row screening (``Settings.screen_rows``, direct rows only): the direct
         #: inequality rows the last solve kept (``None``: all), the conic data it
         #: gave Clarabel, the scaled reference as a primal vector, the last step's
-        #: ``|dz|_inf`` with its trust-region weight, and counts.
+        #: bound per entry (:meth:`_step_bound`) with its trust-region weight, and counts.
         self.screen = self.rows is not None and settings.screen_rows and self.rows.n_ineq > 0
         self._kept: np.ndarray | None = None
         self._ref_h: tuple[np.ndarray, ...] | None = None
@@ -727,55 +730,17 @@ class Subproblem:
         keep = ~(value < -reach)  # NaN: kept
         return None if bool(keep.all()) else keep
 
-    def _solve_direct(self) -> tuple[str, float | None]:
-        """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
-        hand the solution back to CVXPY; return CVXPY's status and the solve time.
-
-        With a solution, Clarabel's primal vector is mapped back to the
-        variables as CVXPY's chain maps it (the same values
-        :meth:`cvxpy.Problem.unpack_results` sets): by the reshapes
-        :meth:`_plain_primal_map` found, or else by the chain's own inversion
-        without the duals. Nothing else is done: the subproblem reads the
-        variables only (its own rows' duals come from ``z`` here), so CVXPY's
-        duals of the convex part, ``cvx.value`` and ``cvx.status`` are not
-        updated. Without a solution (or with ``primal_only_unpack`` off) the
-        full ``unpack_results`` runs, as before."""
+    def _clarabel(self, conic: ConicData, b_all: np.ndarray, b_in: np.ndarray,
+                  keep: np.ndarray | None) -> tuple[Any, np.ndarray, Any, float]:
+        """Solve with the direct inequality rows ``keep`` (``None``: all); then,
+        unless all were kept, evaluate every left-out row at the solution and,
+        while one is violated, put it back (with the rows a step like this one
+        could reach) and solve again; a solve that does not end ``Solved`` or
+        ``AlmostSolved`` is repeated with every row. Returns Clarabel's
+        solution, its primal vector over all of CVXPY's columns (a buffer left
+        out with its row: 0), the data solved and the seconds of all solves."""
         import clarabel
-        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 
-        if self._offsets_only:
-            # The second-order correction: CVXPY's data and the rows' coefficients are
-            # those of the last solve; only the right-hand side of the direct rows moved.
-            conic, b, chain, inverse_data = self._stacked
-            b_eq, b_in = self.rows.offsets()
-            keep = self._kept
-        else:
-            data, chain, inverse_data = self.cvx.get_problem_data(
-                ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
-            dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
-            A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
-            P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
-            M_eq, b_eq, M_in, b_in = self.rows.assemble()
-            rest = [c for c in dims_to_solver_cones(dims)
-                    if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
-            A = sp.csc_array(A)
-            if self.screen:
-                col, row = buffer_pairs(A, b, P, dims.zero, dims.nonneg, self.rows.buffer_col)
-            else:
-                col = row = np.full(self.rows.n_ineq, -1)
-            conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq,
-                              sp.csr_array(M_in) if self.screen else M_in, col, row)
-            self._stacked = (conic, b, chain, inverse_data)
-            self._reduced = None
-            if self._primal_map is None:  # once, with the solves' own chain and inverse data
-                param_prog = data[cp.settings.PARAM_PROB]
-                self._primal_map = self._plain_primal_map(chain, inverse_data, param_prog.var_id_to_col,
-                                                          param_prog.x.size) or []
-            self._x_ref = self._reference_vector(A.shape[1])
-            keep = self._screen(conic, b_in) if self.screen else None
-        self._offsets_only = False
-        z = conic.zero
-        b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
         seconds = 0.0
         self.screen_stats["solves"] += 1
         while True:
@@ -813,6 +778,63 @@ class Subproblem:
             self._last_step = (self._step_bound(np.abs(x - self._x_ref)), self._w_tr)
             kept_rows = self.rows.n_ineq if keep is None else int(keep.sum())
             self.screen_stats["rows_left_out"] += self.rows.n_ineq - kept_rows
+        return sol, x, red, seconds
+
+    def _solve_direct(self) -> tuple[str, float | None]:
+        """Stack the direct rows on CVXPY's conic data, solve with Clarabel and
+        hand the solution back to CVXPY; return CVXPY's status and the solve time.
+
+        With a solution, Clarabel's primal vector is mapped back to the
+        variables as CVXPY's chain maps it (the same values
+        :meth:`cvxpy.Problem.unpack_results` sets): by the reshapes
+        :meth:`_plain_primal_map` found, or else by the chain's own inversion
+        without the duals. Nothing else is done: the subproblem reads the
+        variables only (its own rows' duals come from ``z`` here), so CVXPY's
+        duals of the convex part, ``cvx.value`` and ``cvx.status`` are not
+        updated. Without a solution (or with ``primal_only_unpack`` off) the
+        full ``unpack_results`` runs, as before.
+
+        With row screening (``Settings.screen_rows``) the direct inequality
+        rows a step cannot reach are left out (:meth:`_screen`) and checked
+        after the solve (:meth:`_clarabel`); a left-out row's dual is 0 and its
+        slack is computed from the solution."""
+        import clarabel
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+        if self._offsets_only:
+            # The second-order correction: CVXPY's data and the rows' coefficients are
+            # those of the last solve; only the right-hand side of the direct rows moved.
+            conic, b, chain, inverse_data = self._stacked
+            b_eq, b_in = self.rows.offsets()
+            keep = self._kept
+        else:
+            data, chain, inverse_data = self.cvx.get_problem_data(
+                ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
+            dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
+            A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
+            P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
+            M_eq, b_eq, M_in, b_in = self.rows.assemble()
+            rest = [c for c in dims_to_solver_cones(dims)
+                    if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
+            A = sp.csc_array(A)
+            if self.screen:
+                col, row = buffer_pairs(A, b, P, dims.zero, dims.nonneg, self.rows.buffer_col)
+            else:
+                col = row = np.full(self.rows.n_ineq, -1)
+            conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq,
+                              sp.csr_array(M_in) if self.screen else M_in, col, row)
+            self._stacked = (conic, b, chain, inverse_data)
+            self._reduced = None
+            if self._primal_map is None:  # once, with the solves' own chain and inverse data
+                param_prog = data[cp.settings.PARAM_PROB]
+                self._primal_map = self._plain_primal_map(chain, inverse_data, param_prog.var_id_to_col,
+                                                          param_prog.x.size) or []
+            self._x_ref = self._reference_vector(A.shape[1])
+            keep = self._screen(conic, b_in) if self.screen else None
+        self._offsets_only = False
+        z = conic.zero
+        b_all = np.concatenate([b_eq, b[:z], b_in, b[z:]])
+        sol, x, red, seconds = self._clarabel(conic, b_all, b_in, keep)
         n_zero = red.n_zero
         # Solution vectors over every row (a row left out: dual 0, slack b - A x).
         z_all, s_all = np.zeros(b_all.size), np.zeros(b_all.size)
