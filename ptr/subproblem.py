@@ -623,7 +623,10 @@ class Subproblem:
         ``tol``), i.e. can be a reference the merit function judges steps
         from. The constants and the reference are set first: the convex terms
         must not see the previous solve's (a solve is a function of its own
-        inputs only)."""
+        inputs only). For the same reason row screening forgets the last step
+        here (the Solver calls this once, at the start of every solve): the
+        first subproblem of a solve is solved with every row."""
+        self._last_step = None
         self._set_reference(ref_h, constants)
         for var, value in zip((self.Xh, self.Uh, self.sh, self.ph), ref_h, strict=True):
             if var is not None:
