@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
                     return 1
                 rows.setdefault((case, screen), []).append(json.loads(proc.stdout.strip().splitlines()[-1]))
                 print(json.dumps(rows[(case, screen)][-1]), flush=True)
-    print("| scenario | iterations off / on | T_f off / on [s] | ms / iteration off / on (ratio) "
+    print("| scenario | iterations off / on | T_f off / on [s] | CPU ms / iteration off / on (ratio) "
           "| Clarabel CPU ms / iteration off / on (ratio) | rows per Clarabel solve off / on | re-solves |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for case in cases:
