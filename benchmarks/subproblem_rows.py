@@ -105,8 +105,6 @@ def _ref_vector(sub, ref_h, n: int) -> np.ndarray:
 
 def rows_table(seed: int | None) -> dict:
     """The ``rows`` measurement (see the module docstring)."""
-    import clarabel
-
     import ptr
     from problems.monitoring.reachable import recovery_law
     from problems.monitoring.ugv import UGV_SETTINGS, ugv_problem, window_layout
@@ -153,7 +151,6 @@ def rows_table(seed: int | None) -> dict:
         x_ref = _ref_vector(sub, entry["ref"], A.shape[1])
         slack_ref = b - A @ x_ref
         dz = np.abs(entry["x"] - x_ref)
-        ref_cols = x_ref != 0  # noqa: F841 (the step is over every column; buffers at the reference are 0)
         reach = abs(A) @ dz
         for name, lo, hi, inequality in ranges:
             st = stats.setdefault(name, {"rows": hi - lo, "inequality": inequality, "solves": 0,
@@ -171,7 +168,6 @@ def rows_table(seed: int | None) -> dict:
     rec.close()
     times = [(e["rows"], e["setup"], e["solve"]) for e in rec.solves]
     timing = time_vs_rows(rec.solves[len(rec.solves) // 2], n_eq, n_in)
-    del clarabel
     return {"scenario": "reference" if seed is None else f"broad-{seed}", "iterations": result.iterations,
             "T_f": float(result.tf), "status": result.status.label, "solves": len(rec.solves), "blocks": stats,
             "clarabel_ms_setup": 1e3 * float(np.mean([t[1] for t in times])),

@@ -214,7 +214,7 @@ class ConicData:
     buffer_row: np.ndarray
 
 
-def buffer_pairs(data_A: sp.csc_array, b: np.ndarray, P: sp.csc_array, zero: int, nonneg: int,
+def buffer_pairs(data_A: sp.csc_array, b: np.ndarray, P: sp.csc_array, q: np.ndarray, zero: int, nonneg: int,
                  buffer_col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(col, row)`` per direct inequality row: its buffer's column and the
     CVXPY row ``-zeta <= 0`` alone on it, when the two can be left out with the
@@ -222,18 +222,20 @@ def buffer_pairs(data_A: sp.csc_array, b: np.ndarray, P: sp.csc_array, zero: int
     else); ``(-1, -1)`` otherwise."""
     col = np.asarray(buffer_col, int).copy()
     row = np.full(col.size, -1)
+    if data_A.nnz == 0:
+        return np.full(col.size, -1), row
     ok = col >= 0
     c = np.where(ok, col, 0)
     ok &= np.diff(data_A.indptr)[c] == 1
     first = data_A.indptr[c]
-    j = np.where(ok, data_A.indices[np.minimum(first, max(data_A.nnz - 1, 0))], 0)
+    j = np.where(ok, data_A.indices[np.minimum(first, data_A.nnz - 1)], 0)
     row_nnz = np.bincount(data_A.indices, minlength=data_A.shape[0])
     ok &= (j >= zero) & (j < zero + nonneg) & (row_nnz[j] == 1)
-    ok &= np.where(ok, data_A.data[np.minimum(first, max(data_A.nnz - 1, 0))], 0.0) < 0
+    ok &= np.where(ok, data_A.data[np.minimum(first, data_A.nnz - 1)], 0.0) < 0
     ok &= b[j] == 0
     p_cols = np.diff(P.indptr)[c] == 0
     p_rows = np.bincount(P.indices, minlength=P.shape[0])[c] == 0
-    ok &= p_cols & p_rows
+    ok &= p_cols & p_rows & (q[c] >= 0)  # alone, zeta >= 0 with a cost q_c >= 0 is 0 at the optimum
     col[~ok], row[~ok] = -1, -1
     row[ok] = j[ok]
     if np.unique(col[ok]).size != int(ok.sum()):  # two rows on one buffer entry: keep the columns

@@ -821,7 +821,7 @@ class Subproblem:
                     if not isinstance(c, (clarabel.ZeroConeT, clarabel.NonnegativeConeT))]
             A = sp.csc_array(A)
             if self.screen:
-                col, row = buffer_pairs(A, b, P, dims.zero, dims.nonneg, self.rows.buffer_col)
+                col, row = buffer_pairs(A, b, P, q, dims.zero, dims.nonneg, self.rows.buffer_col)
             else:
                 col = row = np.full(self.rows.n_ineq, -1)
             conic = ConicData(P, q, A, b, dims.zero, dims.nonneg, rest, M_eq,
