@@ -30,8 +30,10 @@ written, with its status), or a target left no feasible sortie (one message
 naming it; nothing is written); 2 bad input (nothing is written).
 Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 ``simulate`` executes the plan (Algorithm 1 steps 5-14) ``--runs`` times with
-an unknown monitoring energy draw; exit 0 when no UAV misses its recovery or
-exceeds E_max, 1 otherwise, 2 for unreadable input.
+an unknown monitoring energy draw (and, with ``--ugv-...`` options, a disturbed
+UGV; with ``--replan``, online re-planning of the UAVs' recoveries toward it);
+exit 0 when no UAV misses its recovery or exceeds E_max, 1 otherwise, 2 for
+unreadable input.
 ``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...;
 by default the benchmark seeds ``generate.BENCHMARK_SEEDS``, broad style)
 on Dask and writes DIR/sweep.json, DIR/index.html (a table linking every
@@ -103,6 +105,22 @@ def _parser() -> argparse.ArgumentParser:
                          help=f"{what} [{unit}]")
     ugv.add_argument("--ugv-stop", dest="ugv_stops", action="append", default=None, metavar="START:DURATION",
                      help="a forced stop [s] (repeatable)")
+    rp = simulate.add_argument_group("online re-planning (default: off, the plan executed as it is; docs/mission.md)")
+    rp.add_argument("--replan", action="store_true",
+                    help="re-solve each UAV's recovery (28) during the station keeping toward the disturbed UGV's "
+                         "forecast, leave when the energy left is the re-plan's need plus a reserve, fall back to "
+                         "the linear law (27); without a UGV disturbance nothing is re-planned")
+    for key, unit, what in (
+        ("reserve", "J", "energy kept beyond a re-plan's own need"),
+        ("period", "s", "decision period during the station keeping"),
+        ("trigger", "m", "forecast move that triggers a periodic re-plan"),
+        ("trigger_commit", "m", "forecast move that triggers the re-plans when monitoring stops and before leaving"),
+        ("deadband", "m", "forecast move beyond which the UAV corrects its recovery in flight"),
+        ("guard", "s", "how long before the departure the last re-plan runs"),
+        ("deadline", "s", "wall time within which a re-solve must converge to be adopted ('in time')"),
+    ):
+        rp.add_argument("--replan-" + key.replace("_", "-"), dest=f"replan_{key}", type=float, default=None,
+                        metavar=unit.upper(), help=f"{what} [{unit}] (implies --replan)")
     sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
     sweep.add_argument("--count", type=int, default=len(BENCHMARK_SEEDS),
                        help=f"number of scenarios (default {len(BENCHMARK_SEEDS)}, the benchmark seeds)")
@@ -271,8 +289,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         except DisturbanceError as err:
             print(f"ptr-mission simulate: {err}", file=sys.stderr)
             return 2
+        from problems.monitoring.replan import ReplanSettings
+
+        given = {key: value for key, value in vars(args).items() if key.startswith("replan_") and value is not None}
+        replan = None
+        if args.replan or given:
+            try:
+                replan = ReplanSettings(**{key.removeprefix("replan_"): value for key, value in given.items()})
+            except ValueError as err:
+                option = str(err).split(" ")[0].removeprefix("ReplanSettings.")
+                print(f"ptr-mission simulate: --replan-{option.replace('_', '-')}: {err}", file=sys.stderr)
+                return 2
         return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out,
-                             disturbance=disturbance)
+                             disturbance=disturbance, replan=replan)
     return _check_command(args)
 
 

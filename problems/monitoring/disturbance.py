@@ -222,6 +222,8 @@ class ActualUgv:
     deviation: float
     stops: tuple[tuple[float, float], ...]
     heading_bias: float
+    #: Arc length [m] of the UGV's projection on the planned path at the same instants (for a forecast).
+    arc: np.ndarray | None = None
 
     def state(self, t: float) -> np.ndarray:
         """The state at ``t`` (linear between control instants)."""
@@ -386,6 +388,7 @@ def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) ->
             t0=path.t0, dt=dt, X=record[:, r].copy(), plan_p=plan_p, lateness=lateness,
             arrival=float(path.t0 + dt * arrived[r]) if arrived[r] >= 0 else None,
             deviation=float(np.max(devs[: last + 1, r])), stops=stop_lists[r], heading_bias=biases[r],
+            arc=arcs[:, r].copy(),
         ))
     return out
 

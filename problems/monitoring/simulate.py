@@ -87,6 +87,7 @@ Checks, per run and per sortie (:class:`Failure` items; a number that is not fin
 from __future__ import annotations
 
 import enum
+import functools
 import itertools
 import math
 import sys
@@ -104,7 +105,9 @@ from problems.monitoring.disturbance import ActualUgv, Disturbance, PlannedPath,
 from problems.monitoring.inputs import InputError, read_inputs
 from problems.monitoring.outputs import write_figure
 from problems.monitoring.plan_reader import Leg, PlanReadError, TargetSortie, UgvNodes, read_plan
+from problems.monitoring.replan import Replanner, ReplanRecord, ReplanSettings
 from problems.monitoring.scenario import Scenario
+from problems.monitoring.ugv_forecast import forecast
 
 RTOL = ATOL = 1e-9  # solve_ivp (DOP853), the UAV flights
 UGV_RTOL = UGV_ATOL = 1e-10  # the UGV's (18) (DOP853)
@@ -191,6 +194,8 @@ class ReturnMode(enum.Enum):
     LINEAR_LAW = "linear law (27), early"
     PLANNED_LEG_EARLY = "planned leg, early"
     HOVER = "hover, planned leg at t_e"
+    REPLANNED = "re-solved recovery (28)"
+    REPLANNED_LAW = "linear law (27), re-plan fallback"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -275,10 +280,18 @@ class SortieOutcome:
     trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
     x_r: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UAV's state at t_r
     p_g: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UGV's position at t_r
+    # Re-planned runs only: whether the monitoring stopped on energy, when the UAV left (t_depart is the end
+    # of its monitoring), its re-plans, and the recovery it flew when it was a re-solved one (28).
+    left_on_energy: bool | None = None
+    t_leave: float | None = None
+    replans: int = 0
+    replanned: Leg | None = field(default=None, repr=False, compare=False)
 
     @property
     def early(self) -> bool:
-        """True when the UAV left on energy before the planned ``t_e``."""
+        """True when the UAV left on energy before the planned ``t_e`` (re-planned: stopped monitoring on energy)."""
+        if self.left_on_energy is not None:
+            return self.left_on_energy
         return self.mode is not ReturnMode.PLANNED_LEG
 
     @property
@@ -356,6 +369,8 @@ class SimulationReport:
     outcomes: list[SortieOutcome] = field(default_factory=list)
     disturbance: Disturbance | None = None
     ugv: list[UgvOutcome] = field(default_factory=list)
+    replan: ReplanSettings | None = None
+    replans: list[ReplanRecord] = field(default_factory=list)
 
     def lost(self, run: int | None = None) -> int:
         """Rendezvous lost (a sortie with a ``recovery`` or ``energy`` failure), in ``run`` or in all runs."""
@@ -451,6 +466,9 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
     if report.disturbance is not None:
         lines.append("")
         lines.extend(format_runs(report))
+    elif report.replan is not None:
+        lines.append("")
+        lines.append("Re-planning: the UGV is undisturbed, on its plan: its forecast is the plan, nothing re-planned")
     counts = report.counts()
     verdict = "OK" if report.ok else "FAILED"
     by_item = ", ".join(f"{item} {n}" for item, n in counts.items())
@@ -497,6 +515,36 @@ def format_runs(report: SimulationReport, max_rows: int = 10) -> list[str]:
     lines.append("(per run: lost: rendezvous not recovered within epsilon (1 m slack) or over E_max; monitoring: "
                  "total [s]; arrival at the final position [s]; late: largest lateness against the plan [s]; "
                  "off path: largest distance from the planned path [m])")
+    if report.replan is not None:
+        lines.extend(format_replans(report))
+    return lines
+
+
+def replan_summary(report: SimulationReport) -> dict[str, Any]:
+    """The re-plans of a report: how many, adopted, falling back to the law (27), by reason, and their wall solve
+    time [s] (median, max; NaN without re-plans)."""
+    records = report.replans
+    times = np.array([r.solve_s for r in records])
+    reasons = {reason: sum(r.reason == reason for r in records) for reason in ("period", "energy", "departure")}
+    return {"count": len(records), "adopted": sum(r.adopted for r in records),
+            "fallback": sum(r.fallback for r in records), "late": sum(r.status.startswith("late") for r in records),
+            "reasons": reasons, "solve_median_s": float(np.median(times)) if times.size else math.nan,
+            "solve_max_s": float(times.max()) if times.size else math.nan,
+            "iterations_median": float(np.median([r.iterations for r in records])) if records else math.nan}
+
+
+def format_replans(report: SimulationReport) -> list[str]:
+    """The re-planning's lines of :func:`format_runs`."""
+    assert report.replan is not None
+    n = replan_summary(report)
+    lines = [report.replan.describe()]
+    if not n["count"]:
+        return [*lines, "Re-plans: none (the forecast never moved beyond the triggers)"]
+    reasons = ", ".join(f"{k} {v}" for k, v in n["reasons"].items())
+    lines.append(f"Re-plans: {n['count']} ({n['count'] / report.runs:.1f} per run; {reasons}): {n['adopted']} adopted, "
+                 f"{n['fallback']} fell back to the law (27), {n['count'] - n['adopted'] - n['fallback']} kept the "
+                 f"current recovery ({n['late']} late); solve time median {n['solve_median_s']:.3f} s, max "
+                 f"{n['solve_max_s']:.3f} s; {n['iterations_median']:.0f} PTR iterations at the median")
     return lines
 
 
@@ -713,6 +761,11 @@ class _Draw:
         spans = np.clip(t[..., None] - self.edges[None, :-1], 0.0, np.diff(self.edges)[None, :])
         return (spans * self.power).sum(axis=-1).reshape(t.shape)
 
+    def energy_on(self, t: float) -> float:
+        """:meth:`energy`, the last span's power going on after ``edges[-1]`` (a re-planned UAV may monitor
+        past the planned ``t_e``; the draws are those of the plan's span, so the same seed draws the same)."""
+        return float(self.energy(t)) + float(self.power[-1]) * max(float(t) - float(self.edges[-1]), 0.0)
+
 
 def _draw(model: MonitoringModel, rng: np.random.Generator, s: TargetSortie, energy_max: float) -> _Draw:
     duration = s.t_e - s.t_b
@@ -747,6 +800,7 @@ class _Prepared:
     p_r: np.ndarray
     aim: Callable[[float], np.ndarray] | None = None
     offset: Callable[[float], np.ndarray] | None = None
+    p_plan: np.ndarray | None = None  # the plan's p_g(t_r) (disturbed runs)
 
 
 def _launch_and_station(s: TargetSortie, g: np.ndarray, flyer: _Flyer) -> tuple[_Track, _Track, Any]:
@@ -779,7 +833,7 @@ def _prepare_disturbed(s: TargetSortie, traj: UgvFlight, actual: ActualUgv, flye
         return p_plan + actual.offset(t)
 
     return _Prepared(s, launch, station, sol, planned_return, p_r=actual.state(s.t_r)[:2], aim=aim,
-                     offset=actual.offset)
+                     offset=actual.offset, p_plan=p_plan)
 
 
 def _station_state(prep: _Prepared, t: float) -> np.ndarray:
@@ -853,6 +907,33 @@ def _execute(
         hover = _Track(np.concatenate([[t_d], rest.t[keep]]), np.vstack([y_d[:4], rest.X[keep]]),
                        np.vstack([np.zeros((1, 2)), rest.U[keep]]), np.concatenate([[0.0], rest.E[keep] - y_d[4]]))
         ret = _join([hover, prep.planned_return])
+    return _outcome(prep, run, scenario, plan, mode, t_d, ret, monitor_part, E_station, E_monitoring,
+                    draw.energy, keep_trace, power=float(draw.power[0]))
+
+
+def _outcome(
+    prep: _Prepared,
+    run: int,
+    scenario: Scenario,
+    plan: _Plan,
+    mode: ReturnMode,
+    t_d: float,
+    ret: _Track,
+    monitor_part: _Track,
+    E_station: float,
+    E_monitoring: float,
+    drawn: Callable[[np.ndarray], np.ndarray],
+    keep_trace: bool,
+    power: float,
+    **extra: Any,
+) -> SortieOutcome:
+    """The checks of one executed sortie (module docstring): the monitoring ended at ``t_d``, ``monitor_part``
+    is the station keeping from ``t_b`` to the departure, ``ret`` the return; ``drawn(t)`` the monitoring energy
+    drawn by ``t`` (for the trace); ``extra``: the re-planning's fields of :class:`SortieOutcome`."""
+    s = prep.plan
+    uav = scenario.uav
+    eps = uav.epsilon
+    E_launch = float(prep.launch.E[-1])
     E_return = float(ret.E[-1])
 
     # Checks (each written so that a NaN fails it).
@@ -869,7 +950,6 @@ def _execute(
     x_r = ret.X[-1]
     dx = x_r - np.concatenate([prep.p_r, [0.0, 0.0]])
     vc = _least_vc_in_disk(plan.P_c, dx, RENDEZVOUS_SLACK)
-    eps = uav.epsilon
     if not vc <= eps * (1 + BOUND_REL):
         fail("recovery", f"not recovered ({mode.value}, left at {t_d:.1f} s): V_c(x_a(t_r) - (p_g(t_r), 0)) = "
              f"{float(dx @ plan.P_c @ dx):.4g} ({vc:.4g} at best within {RENDEZVOUS_SLACK:g} m) > epsilon = {eps:g}; "
@@ -896,18 +976,189 @@ def _execute(
     if keep_trace:
         E_mon = np.zeros(flight.t.size)
         n_l, n_m = prep.launch.t.size, monitor_part.t.size
-        E_mon[n_l:n_l + n_m] = draw.energy(monitor_part.t)
+        E_mon[n_l:n_l + n_m] = drawn(monitor_part.t)
         E_mon[n_l + n_m:] = E_monitoring
         trace = (flight.t, flight.E + E_mon)
     duration = t_d - s.t_b
     return SortieOutcome(
         run=run, sortie=s.index, uav=s.uav, target=s.target, gamma=s.gamma,
-        power=E_monitoring / duration if duration > TIME_TOL else float(draw.power[0]),
+        power=E_monitoring / duration if duration > TIME_TOL else power,
         t_l=s.t_l, t_b=s.t_b, t_e=s.t_e, t_depart=t_d, t_r=s.t_r, mode=mode,
         energy_launch=E_launch, energy_station=E_station, energy_monitoring=E_monitoring, energy_return=E_return,
         V_c=vc, arrival=arrival, arrival_miss=miss, speed_max=float(speed[i]), accel_max=float(accel[m]),
-        failures=tuple(failures), trace=trace, x_r=x_r.copy(), p_g=np.asarray(prep.p_r, float).copy(),
+        failures=tuple(failures), trace=trace, x_r=x_r.copy(), p_g=np.asarray(prep.p_r, float).copy(), **extra,
     )
+
+
+# --------------------------------------------------------------------------------------------------- re-planning
+
+
+FORECAST_STEP = 2.0  # s, how often the UGV's forecast at t_r is made during a sortie
+
+
+@dataclass(frozen=True)
+class _Forecasts:
+    """One run's forecasts of the UGV's position at each sortie's ``t_r``
+    (:func:`problems.monitoring.ugv_forecast.forecast`), made every ``FORECAST_STEP`` seconds from ``t_b``
+    to ``t_r``."""
+
+    starts: tuple[float, ...]
+    points: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, path: PlannedPath, actual: ActualUgv, sorties: Sequence[TargetSortie]) -> _Forecasts:
+        times, until, sizes = [], [], []
+        for s in sorties:
+            n = math.floor((s.t_r - s.t_b) / FORECAST_STEP + 1e-9) + 1
+            times.append(s.t_b + FORECAST_STEP * np.arange(n))
+            until.append(np.full(n, s.t_r))
+            sizes.append(n)
+        points = forecast(path, actual, np.concatenate(times), np.concatenate(until))
+        return cls(tuple(s.t_b for s in sorties), tuple(np.split(points, np.cumsum(sizes)[:-1])))
+
+    def at(self, i: int, t: float) -> np.ndarray:
+        """Sortie ``i``'s latest forecast made at or before ``t``."""
+        pts = self.points[i]
+        j = int(min(max(math.floor((t - self.starts[i]) / FORECAST_STEP + 1e-9), 0), pts.shape[0] - 1))
+        return pts[j]
+
+
+@dataclass
+class _Recovery:
+    """The recovery a UAV would fly now: ``kind`` ``plan`` (the plan's leg), ``solved`` (an adopted re-plan
+    ``leg``) or ``law`` (27); the point it ends at, its duration ``T`` (it leaves at ``t_r - T``) and the
+    budget ``B`` it needs (the UAV stops monitoring at ``E_max - B``)."""
+
+    kind: str
+    goal: np.ndarray
+    T: float
+    budget: float
+    leg: Any = None  # ReplanLeg
+
+
+def _execute_replanned(
+    prep: _Prepared,
+    draw: _Draw,
+    run: int,
+    scenario: Scenario,
+    plan: _Plan,
+    flyer: _Flyer,
+    keep_trace: bool,
+    settings: ReplanSettings,
+    where: Callable[[float], np.ndarray],
+    replanner: Callable[[], Replanner],
+    log: list[ReplanRecord],
+) -> SortieOutcome:
+    """:func:`_execute` with online re-planning (:mod:`problems.monitoring.replan`): the decisions at every
+    ``settings.period`` from ``t_b``, when the monitoring stops on energy, and ``settings.guard`` before the
+    departure; ``where(t)`` the forecast of the UGV at ``t_r`` made by ``t``."""
+    s = prep.plan
+    uav = scenario.uav
+    E_max, T_rec = uav.energy_max, uav.T_rec
+    E_launch = float(prep.launch.E[-1])
+    assert prep.p_plan is not None
+    cur = _Recovery("plan", np.asarray(prep.p_plan, float), s.t_r - s.t_e, s.gamma)
+    stopped: float | None = None  # when the monitoring stopped on energy
+    count = 0
+
+    def station_energy(t: float) -> float:
+        return float(_station_state(prep, t)[4])
+
+    def spent(t: float) -> float:
+        """Energy spent by ``t`` (the monitoring draw only while monitoring)."""
+        return E_launch + station_energy(t) + draw.energy_on(t if stopped is None else min(t, stopped))
+
+    def decide(t: float, reason: str) -> None:
+        nonlocal cur, count
+        goal = np.asarray(where(t), float)
+        moved = float(np.linalg.norm(goal - cur.goal))
+        if not moved > (settings.trigger if reason == "period" else settings.trigger_commit):
+            return
+        p_now = _station_state(prep, t)[:2]
+        solver = replanner()
+        e_lin = solver.linear_energy(p_now, goal)
+        E_now = spent(t)
+        caps = [min(s.gamma - settings.reserve, e_lin)]
+        second = min(e_lin, E_max - E_now - settings.reserve)
+        if second > caps[0] + 1e-6:
+            caps.append(second)
+        attempt = solver.solve(p_now, goal, t, s.t_r, caps, E_now, settings.deadline,
+                               guess=cur.leg.solution if cur.kind == "solved" else None)
+        fallback = False
+        if attempt.adopted:
+            leg = attempt.leg
+            cur = _Recovery("solved", goal, leg.T, leg.energy + settings.reserve, leg)
+        elif s.t_r - t >= T_rec * (1 - 1e-9):
+            dx = np.concatenate([p_now - goal, [0.0, 0.0]])
+            cur = _Recovery("law", goal, T_rec, float(dx @ solver.law.P_e @ dx) + settings.reserve)
+            fallback = True
+        count += 1
+        log.append(ReplanRecord(run=run, sortie=s.index, target=s.target, uav=s.uav, t=t, reason=reason,
+                                solve_s=attempt.solve_s, status=attempt.status, fallback=fallback,
+                                iterations=attempt.iterations, moved=moved,
+                                energy=attempt.leg.energy if attempt.adopted else math.nan,
+                                T=attempt.leg.T if attempt.adopted else math.nan))
+
+    t = s.t_b
+    next_decision = s.t_b
+    final = False
+    while True:
+        t_dep = s.t_r - cur.T
+        t_next = t_dep if final else min(next_decision, max(t_dep - settings.guard, s.t_b))
+        t_next = max(t_next, t)
+        if stopped is None:  # monitor until the budget's threshold
+            threshold = E_max - cur.budget
+            if spent(t) >= threshold:
+                stopped = t
+                decide(t, "energy")
+                continue
+            if spent(t_next) >= threshold:
+                stopped = float(brentq(lambda x, e=threshold: spent(x) - e, t, t_next, xtol=1e-9, rtol=1e-14))
+                t = stopped
+                decide(t, "energy")
+                continue
+        t = t_next
+        if final and t >= s.t_r - cur.T - TIME_TOL:
+            break
+        if t >= s.t_r - cur.T - settings.guard - TIME_TOL:
+            final = True
+            decide(t, "departure")
+        else:
+            decide(t, "period")
+            next_decision = t + settings.period
+    t_d = s.t_r - cur.T  # the departure
+    t_mon = t_d if stopped is None else stopped  # the end of the monitoring
+    y_d = _station_state(prep, t_d)
+    E_station = float(y_d[4])
+    E_monitoring = draw.energy_on(t_mon)
+    part = _until(prep.station, t_d)
+    monitor_part = _Track(np.append(part.t, t_d), np.vstack([part.X, y_d[:4]]), np.vstack([part.U, np.zeros((1, 2))]),
+                          np.append(part.E, y_d[4]))
+
+    def correction(t: float) -> np.ndarray:
+        """The forecast's move beyond the deadband (none within it): the aim stays within the deadband of it."""
+        d = np.asarray(where(t), float) - cur.goal
+        n = float(np.linalg.norm(d))
+        return d * ((n - settings.deadband) / n) if n > settings.deadband else np.zeros(2)
+
+    flown = None
+    if cur.kind == "law":
+        mode = ReturnMode.REPLANNED_LAW
+        ret = flyer.law_to(lambda t: cur.goal + correction(t), t_d, s.t_r, y_d[:4])
+    elif cur.kind == "solved":
+        mode = ReturnMode.REPLANNED
+        flown = Leg(cur.leg.t, cur.leg.X, cur.leg.U, cur.leg.energy)
+        ret = flyer.track_leg(flown, y_d[:4], offset=correction)
+    else:
+        mode = ReturnMode.PLANNED_LEG if stopped is None else ReturnMode.HOVER
+        ret = flyer.track_leg(s.recovery, y_d[:4], offset=correction)
+
+    def drawn(times: np.ndarray) -> np.ndarray:
+        return np.array([draw.energy_on(min(float(x), t_mon)) for x in np.atleast_1d(times)])
+
+    return _outcome(prep, run, scenario, plan, mode, t_mon, ret, monitor_part, E_station, E_monitoring, drawn,
+                    keep_trace, power=float(draw.power[0]), left_on_energy=stopped is not None, t_leave=t_d,
+                    replans=count, replanned=flown)
 
 
 def simulate_plan(
@@ -921,6 +1172,7 @@ def simulate_plan(
     trace_run: int | None = 0,
     on_run: Callable[[int, bool], None] | None = None,
     disturbance: Disturbance | None = None,
+    replan: ReplanSettings | None = None,
 ) -> SimulationReport:
     """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
     with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
@@ -936,6 +1188,11 @@ def simulate_plan(
     ``SeedSequence(seed).spawn(runs)[r].spawn(1)[0]`` (so the monitoring draws are those of the
     undisturbed run); every sortie is then flown against it (:func:`_prepare_disturbed`), and
     ``report.ugv`` holds the UGV's outcomes per run.
+
+    ``replan`` (None: the plan is executed as it is): online re-planning of the UAVs' recoveries toward the
+    disturbed UGV's forecast (:mod:`problems.monitoring.replan`, :func:`_execute_replanned`), every re-plan in
+    ``report.replans``. Without a disturbance the UGV is on its plan, its forecast is the plan and no re-plan
+    is triggered: the runs are those without ``replan``.
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
@@ -950,9 +1207,11 @@ def simulate_plan(
         raise SimulationInputError(f"ugv: (18) cannot be integrated over interval {k}: {message}")
     flyer = _Flyer(scenario, data.K, execution)
     prepared = [_prepare(s, traj, flyer) for s in data.sorties] if disturbance is None else []
+    if replan is not None and not isinstance(replan, ReplanSettings):
+        raise ValueError(f"replan must be a ReplanSettings or None, got {replan!r}")
     report = SimulationReport(scenario=scenario.name, runs=runs, seed=seed, model=model, execution=execution,
                               energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon,
-                              disturbance=disturbance)
+                              disturbance=disturbance, replan=replan)
     children = np.random.SeedSequence(seed).spawn(runs)
     if disturbance is not None:
         path = PlannedPath.of(traj, scenario, disturbance.control_period)
@@ -970,9 +1229,16 @@ def simulate_plan(
                                          deviation=actual.deviation, stops=len(actual.stops),
                                          stopped=float(sum(d for _a, d in actual.stops))))
             prepared = [_prepare_disturbed(s, traj, actual, flyer) for s in data.sorties]
-        for prep in prepared:
+            forecasts = _Forecasts.of(path, actual, data.sorties) if replan is not None else None
+        for i, prep in enumerate(prepared):
             draw = _draw(model, rng, prep.plan, scenario.uav.energy_max)
-            outcome = _execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run)
+            if replan is not None and disturbance is not None:
+                outcome = _execute_replanned(prep, draw, run, scenario, data, flyer, run == trace_run, replan,
+                                             functools.partial(forecasts.at, i), functools.partial(Replanner.of,
+                                                                                                   scenario),
+                                             report.replans)
+            else:
+                outcome = _execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run)
             report.outcomes.append(outcome)
             failed = failed or bool(outcome.failures)
         if on_run is not None:
@@ -1043,6 +1309,7 @@ def main_simulate(
     seed: int = 0,
     out_dir: str | Path | None = None,
     disturbance: Disturbance | None = None,
+    replan: ReplanSettings | None = None,
 ) -> int:
     """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S]``: print the table (and, with
     ``out_dir``, write ``out_dir/simulation_energy.png``). Exit status 0 when no run fails, 1 when any
@@ -1064,7 +1331,8 @@ def main_simulate(
 
     try:
         with progress_bar(total=runs, desc="simulate", unit="run") as bar:
-            report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run, disturbance=disturbance)
+            report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run, disturbance=disturbance,
+                                   replan=replan)
     except SimulationInputError as err:
         print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2
