@@ -1,6 +1,8 @@
-"""How many rendezvous the fixed reference plan loses when the UGV is disturbed (issue 17, first part).
+"""How many rendezvous the fixed reference plan loses when the UGV is disturbed, and how many online
+re-planning saves (issue 17).
 
     python -m benchmarks.disturbance [--runs 10] [--seed 0] [--plan PLAN.json] [--settings none,light,...]
+                                     [--replan off|on|both]
 
 Plans the reference scenario once with ``ptr-mission plan`` into a temporary folder (or reads
 ``--plan``), then runs ``simulate_plan`` ``--runs`` times per disturbance setting (the same seeds,
@@ -8,6 +10,12 @@ so the monitoring draws are the same in every setting, and run ``r``'s UGV draws
 ``r`` whatever the setting's strengths). Per setting: the rendezvous lost (a recovery or energy
 failure of ``ptr-mission simulate``), their fraction, the UGV's lateness, distance from the path and
 arrival, the total monitoring time, the seconds taken. Prints a Markdown table.
+
+``--replan on`` simulates with online re-planning (``simulate_plan(..., replan=ReplanSettings())``,
+``ptr-mission simulate --replan``), ``both`` each setting without and then with it. Re-planned rows add
+the re-plans per run, their solve time (median, max; wall seconds) and their fallbacks, and every row
+the total monitoring time against the undisturbed plan's, run by run (the ``none`` setting, simulated
+once for it).
 """
 
 from __future__ import annotations
@@ -21,8 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from problems.monitoring.disturbance import Disturbance
+from problems.monitoring.replan import ReplanSettings
 from problems.monitoring.scenario import load_scenario
-from problems.monitoring.simulate import simulate_plan
+from problems.monitoring.simulate import replan_summary, simulate_plan
 from problems.monitoring.uav import CASE_STUDY
 
 SETTINGS: dict[str, Disturbance | None] = {
@@ -45,18 +54,43 @@ def reference_plan(out: Path) -> Path:
     return out / "plan.json"
 
 
-def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, seed: int) -> dict:
+def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, seed: int,
+            replan: ReplanSettings | None = None, undisturbed: list[float] | None = None) -> dict:
+    """One setting's row; ``undisturbed``: the total monitoring time of each run without a disturbance."""
     scenario = load_scenario(CASE_STUDY)
+    if replan is not None:  # the compiled solver (28), built once per process, is not counted in the time
+        from problems.monitoring.replan import Replanner
+
+        Replanner.of(scenario)
     t0 = time.perf_counter()
-    report = simulate_plan(scenario, plan, runs=runs, seed=seed, trace_run=None, disturbance=disturbance)
+    report = simulate_plan(scenario, plan, runs=runs, seed=seed, trace_run=None, disturbance=disturbance,
+                           replan=replan)
     seconds = time.perf_counter() - t0
     summary = report.runs_summary()
+    ratio = (np.array([r.monitoring for r in summary]) / np.array(undisturbed)) if undisturbed else None
     sorties = sum(r.sorties for r in summary)
     lost = sum(r.lost for r in summary)
     ugv = [r.ugv for r in summary if r.ugv is not None]
     arrivals = [u.arrival for u in ugv if u.arrival is not None]
     over = [o.energy_total - scenario.uav.energy_max for o in report.outcomes
             if any(f.item == "energy" for f in o.failures)]
+    # The lost sorties by cause: the launch failed (the UAV never got to its target in time, (29)), or it
+    # did and the return was short of the UGV, or over E_max by less than 100 J or by more.
+    causes = {"launch": 0, "recovery": 0, "energy < 100 J": 0, "energy >= 100 J": 0}
+    for o in report.outcomes:
+        if not o.lost:
+            continue
+        items = {f.item for f in o.failures}
+        if "launch" in items:
+            causes["launch"] += 1
+        elif "recovery" in items:
+            causes["recovery"] += 1
+        else:
+            causes["energy < 100 J" if o.energy_total - scenario.uav.energy_max < 100 else "energy >= 100 J"] += 1
+    statuses: dict[str, int] = {}
+    for r in report.replans:
+        key = r.status.split(" (")[0] + (" -> law (27)" if r.fallback else "")
+        statuses[key] = statuses.get(key, 0) + 1
     return {
         "setting": name,
         "disturbance": disturbance.describe() if disturbance is not None else "none",
@@ -71,6 +105,13 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         "not_arrived": len(ugv) - len(arrivals),
         "overspend_median_J": float(np.median(over)) if over else 0.0,
         "overspend_max_J": float(np.max(over)) if over else 0.0,
+        "monitoring_ratio_mean": float(ratio.mean()) if ratio is not None else None,
+        "monitoring_ratio_min": float(ratio.min()) if ratio is not None else None,
+        "replan": replan is not None,
+        "replans": replan_summary(report) if replan is not None else None,
+        "lost_causes": causes,
+        "replan_statuses": statuses,
+        "monitoring_runs_s": [r.monitoring for r in summary],
         "seconds": seconds,
     }
 
@@ -82,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plan", default=None, help="a plan of the reference scenario (default: plan it now)")
     parser.add_argument("--settings", default=",".join(SETTINGS), help=f"comma-separated, of {', '.join(SETTINGS)}")
     parser.add_argument("--out", default=None, help="also write the rows as JSON here")
+    parser.add_argument("--replan", choices=("off", "on", "both"), default="off",
+                        help="simulate without online re-planning (default), with it, or both")
     args = parser.parse_args(argv)
     names = args.settings.split(",")
     for n in names:
@@ -91,22 +134,37 @@ def main(argv: list[str] | None = None) -> int:
         plan_path = Path(args.plan) if args.plan else reference_plan(Path(tmp) / "reference")
         plan = json.loads(plan_path.read_text())
     rows = []
-    print("| setting | disturbance | runs | rendezvous lost | fraction | runs with a loss | failures "
+    modes = {"off": (None,), "on": (ReplanSettings(),), "both": (None, ReplanSettings())}[args.replan]
+    undisturbed = None
+    if args.replan != "off":
+        base = measure(plan, "none", None, args.runs, args.seed)
+        undisturbed = base["monitoring_runs_s"]
+        print(f"Undisturbed: total monitoring mean {base['monitoring_mean_s']:.1f} s over {args.runs} runs", flush=True)
+    print("| setting | replan | disturbance | runs | rendezvous lost | fraction | runs with a loss | failures "
           "(recovery / energy / envelope / launch) | over E_max median / max [J] | lateness mean / max [s] "
           "| off path max [m] | arrival mean [s] "
-          "| monitoring mean [s] | time [s] |")
-    print("| --- " * 13 + "|")
+          "| monitoring mean [s] | vs undisturbed mean / min | re-plans per run | solve median / max [s] "
+          "| fallbacks / late | time [s] |")
+    print("| --- " * 18 + "|")
     for n in names:
-        row = measure(plan, n, SETTINGS[n], args.runs, args.seed)
-        rows.append(row)
-        f = row["failures"]
-        arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"
-        print(f"| {n} | {row['disturbance']} | {row['runs']} | {row['lost']} of {row['sorties']} | "
-              f"{100 * row['lost_fraction']:.1f} % | {row['runs_with_loss']} | {f['recovery']} / {f['energy']} / "
-              f"{f['envelope']} / {f['launch']} | {row['overspend_median_J']:.0f} / {row['overspend_max_J']:.0f} | "
-              f"{row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
-              f"{row['off_path_max_m']:.2f} | {arrival} | {row['monitoring_mean_s']:.1f} | {row['seconds']:.0f} |",
-              flush=True)
+        for replan in modes:
+            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed)
+            rows.append(row)
+            f = row["failures"]
+            arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"
+            vs = (f"{100 * row['monitoring_ratio_mean']:.1f} % / {100 * row['monitoring_ratio_min']:.1f} %"
+                  if row["monitoring_ratio_mean"] is not None else "-")
+            r = row["replans"]
+            rp = (f"{r['count'] / args.runs:.1f} | {r['solve_median_s']:.3f} / {r['solve_max_s']:.3f} | "
+                  f"{r['fallback']} / {r['late']}") if r else "- | - | -"
+            print(f"| {n} | {'on' if row['replan'] else 'off'} | {row['disturbance']} | {row['runs']} | "
+                  f"{row['lost']} of {row['sorties']} | "
+                  f"{100 * row['lost_fraction']:.1f} % | {row['runs_with_loss']} | {f['recovery']} / {f['energy']} / "
+                  f"{f['envelope']} / {f['launch']} | {row['overspend_median_J']:.0f} / "
+                  f"{row['overspend_max_J']:.0f} | {row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
+                  f"{row['off_path_max_m']:.2f} | {arrival} | {row['monitoring_mean_s']:.1f} | {vs} | {rp} | "
+                  f"{row['seconds']:.0f} |", flush=True)
+            print(f"  lost by cause: {row['lost_causes']}; re-plans: {row['replan_statuses']}", flush=True)
     if args.out:
         Path(args.out).write_text(json.dumps(rows, indent=1))
     return 0

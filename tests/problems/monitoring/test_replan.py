@@ -188,6 +188,7 @@ def test_replans_are_logged_and_use_one_compiled_solver(
     assert "Re-plans:" in text and "solve time median" in text
 
 
+@pytest.mark.slow
 def test_a_replan_not_in_time_is_not_adopted(scenario: Scenario, plan: dict) -> None:
     """A deadline no solve meets: every attempt is ``late``, nothing is adopted, the UAV keeps its current
     recovery (the law (27) needs T_rec = 368 s, no longer left at 650 s) and corrects it in flight."""
