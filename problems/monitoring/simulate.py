@@ -1085,16 +1085,23 @@ def _execute_replanned(
         attempt = solver.solve(p_now, goal, t, s.t_r, caps, E_now, settings.deadline,
                                guess=cur.leg.solution if cur.kind == "solved" else None)
         fallback = False
+        status = attempt.status
         if attempt.adopted:
             leg = attempt.leg
             cur = _Recovery("solved", goal, leg.T, leg.energy + settings.reserve, leg)
         elif s.t_r - t >= T_rec * (1 - 1e-9):
+            # The law (27) converges within T_rec (17) and spends at most V_e(dx_0) (13) however long it flies:
+            # adopted when the battery has that.
             dx = np.concatenate([p_now - goal, [0.0, 0.0]])
-            cur = _Recovery("law", goal, T_rec, float(dx @ solver.law.P_e @ dx) + settings.reserve)
-            fallback = True
+            V_e = float(dx @ solver.law.P_e @ dx)
+            if E_now + V_e <= E_max:
+                cur = _Recovery("law", goal, T_rec, V_e + settings.reserve)
+                fallback = True
+            else:
+                status += f"; nor the law (27): {E_now:.1f} + V_e {V_e:.1f} > E_max"
         count += 1
         log.append(ReplanRecord(run=run, sortie=s.index, target=s.target, uav=s.uav, t=t, reason=reason,
-                                solve_s=attempt.solve_s, status=attempt.status, fallback=fallback,
+                                solve_s=attempt.solve_s, status=status, fallback=fallback,
                                 iterations=attempt.iterations, moved=moved,
                                 energy=attempt.leg.energy if attempt.adopted else math.nan,
                                 T=attempt.leg.T if attempt.adopted else math.nan))
