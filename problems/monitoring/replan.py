@@ -35,9 +35,11 @@ station keeping, toward where the disturbed UGV will really be at ``t_r``.
   (:meth:`simulate._Flyer.track_leg`'s offset), so that it aims within ``deadband`` of the forecast; within
   the deadband it does not chase the UGV (the rendezvous check allows 1 m; chasing costs ~20 J per metre).
 
-``reserve`` covers what the plan's energy does not: the tracking of the flown recovery and its corrections
-in flight. Its default (``RESERVE``) is sized from the ``noise`` setting of benchmarks/README.md
-(section 19).
+``reserve`` covers what the re-plan's own energy does not: the tracking of the flown recovery and its
+corrections in flight. Its default (``RESERVE``, 30 J) comes from trial runs of the reference plan in the
+``noise`` and ``lag+noise+stops`` settings of benchmarks/README.md section 14: with 20 J, the flown returns
+used 3-25 J of it and two of 36 sorties went over; ``DEADBAND`` (0.25 m) from the same runs, where 0.75 m
+and 0.5 m left recoveries up to 1.4 % over epsilon at the 1 m slack (section 19 measures the defaults).
 """
 
 from __future__ import annotations

@@ -170,7 +170,8 @@ def test_a_stop_the_fixed_plan_loses_and_the_replanned_run_saves(
         assert o.energy_total <= uav.energy_max + 1.0
         # The simulation's own end state agrees with the independent flight.
         assert np.linalg.norm(o.x_r[:2] - x_end[:2]) < 0.05
-        assert max(np.linalg.norm(leg.X[:, 2:], axis=1)) <= uav.v_max and max(np.linalg.norm(leg.U, axis=1)) <= uav.a_max
+        assert max(np.linalg.norm(leg.X[:, 2:], axis=1)) <= uav.v_max
+        assert max(np.linalg.norm(leg.U, axis=1)) <= uav.a_max
 
 
 def test_replans_are_logged_and_use_one_compiled_solver(
@@ -200,9 +201,9 @@ def test_a_replan_not_in_time_is_not_adopted(scenario: Scenario, plan: dict) -> 
 
 
 def test_settings_and_the_command_line(tmp_path, plan: dict, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ValueError, match="ReplanSettings.reserve"):
+    with pytest.raises(ValueError, match=r"ReplanSettings\.reserve"):
         ReplanSettings(reserve=-1.0)
-    with pytest.raises(ValueError, match="ReplanSettings.period"):
+    with pytest.raises(ValueError, match=r"ReplanSettings\.period"):
         ReplanSettings(period=0.0)
     import json
 
