@@ -115,7 +115,7 @@ class TrustRegion:
     second_order_correction: bool = True
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
-    dilation: float = 10.0
+    dilation: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):

@@ -260,24 +260,27 @@ def test_the_dilation_term_keeps_the_first_steps_from_collapsing_the_final_time(
     """Minimum time from (0.5, 2) (the zoo's double integrator, moving away
     from the target): from the straight-line guess the first linearization
     offers a final time at its lower bound; without the dilation's own trust
-    term PTR takes that step and stops STALLED at an infeasible stationary
-    point of the l1 merit (the virtual control in use); with the default term
-    it converges to the certified optimum. Fixed-time problems are unaffected
-    (the term weighs the dilation only)."""
+    term (the default, 0) PTR takes that step and stops STALLED at an
+    infeasible stationary point of the l1 merit (the virtual control in use);
+    with ``dilation = 10`` it converges to the certified optimum. Fixed-time
+    problems are unaffected (the term weighs the dilation only)."""
     from problems.zoo import by_name
 
+    def with_dilation(settings: ptr.Settings, value: float) -> ptr.Settings:
+        return dataclasses.replace(settings, trust_region=dataclasses.replace(settings.trust_region,
+                                                                              dilation=value))
+
+    assert ptr.TrustRegion().dilation == 0.0
     case = by_name("double_integrator_+0.5_+2")
     solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
-    default = solver.solve()
-    assert default.converged, default.message
-    assert case.relative_error(default.cost) < 1e-6
-    without = solver.solve(settings=dataclasses.replace(
-        solver.settings, trust_region=dataclasses.replace(solver.settings.trust_region, dilation=0.0)))
+    without = solver.solve()
     assert without.status is ptr.Status.STALLED
     assert without.history[-1].vc > solver.settings.tol_virtual
+    on = solver.solve(settings=with_dilation(solver.settings, 10.0))
+    assert on.converged, on.message
+    assert case.relative_error(on.cost) < 1e-6
     fixed = by_name("lq_oscillator_min_energy")
     fixed_solver = ptr.Solver(fixed.problem(), ptr.Settings(verbose=False))
-    on = fixed_solver.solve()
-    off = fixed_solver.solve(settings=dataclasses.replace(
-        fixed_solver.settings, trust_region=dataclasses.replace(fixed_solver.settings.trust_region, dilation=0.0)))
+    off = fixed_solver.solve()
+    on = fixed_solver.solve(settings=with_dilation(fixed_solver.settings, 10.0))
     assert [r.cost for r in on.history] == [r.cost for r in off.history]

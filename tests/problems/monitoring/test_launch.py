@@ -181,9 +181,7 @@ def test_launch_from_a_turning_ugv_converges_and_meets_its_constraints(
     p_m = arc_target(t_ahead, side)
     plan = planner.plan(p_m, ARC_T, ARC_P, ARC_V, t_lo, t_hi, gamma)
     assert plan.converged and plan.optimized, plan.message
-    # The launches' flat valley: 11-28 iterations over benchmarks.uav_sorties' 72 launches;
-    # this one took 32 since the dilation's own trust term (at most 30 before it).
-    assert plan.iterations <= 40
+    assert plan.iterations <= 30
     assert_meets_29(uav, plan, p_m, arc_state, t_lo, t_hi, gamma)
 
 
