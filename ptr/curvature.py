@@ -376,3 +376,15 @@ def with_dilation_term(metric: tuple[np.ndarray, ...], s_ref: np.ndarray, s_scal
     Wx, Wu, Ws, Wp = metric
     s_bar = max(float(np.mean(np.abs(np.asarray(s_ref, float)))), 1e-12)
     return Wx, Wu, np.asarray(Ws, float) + weight * (s_scale / s_bar) ** 2, Wp
+
+
+def final_time_weight(s_ref: np.ndarray, s_scale: float, weight: float) -> float:
+    """The weight ``c`` of the final time's trust term ``c * (sum_k s_hat_k
+    - sum_k s_hat_ref_k)^2`` on the scaled dilations: ``weight * N * (dT /
+    T_ref)^2`` with ``T_ref = sum_k s_ref_k`` (eq. 19), the charge
+    :func:`with_dilation_term` makes for a change of every interval by the
+    same fraction, on the total alone. A rank-one term: time moved between
+    intervals at a fixed final time is not charged."""
+    s_ref = np.asarray(s_ref, float)
+    total = max(float(np.sum(np.abs(s_ref))), 1e-12)
+    return weight * s_ref.size * (s_scale / total) ** 2

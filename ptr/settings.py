@@ -103,6 +103,13 @@ class TrustRegion:
             changing an interval's dilation by the fraction ``r`` of the
             reference's mean dilation adds ``w_tr * dilation * r^2`` to the
             trust region (0: none, the metric alone).
+        final_time: the weight of the final time's own trust term (free
+            final time only; :func:`ptr.curvature.final_time_weight`):
+            changing ``t_f`` by the fraction ``r`` of the reference's adds
+            ``w_tr * final_time * N * r^2`` (the dilation term's charge for
+            the same change spread evenly), and moving time between
+            intervals costs nothing extra (0: none; 10, the default, is
+            the measured choice: docs/ptr.md, "Why this rule").
     """
 
     w_tr: float = 1e-2
@@ -116,6 +123,7 @@ class TrustRegion:
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
     dilation: float = 0.0
+    final_time: float = 10.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):
@@ -138,8 +146,9 @@ class TrustRegion:
                 "TrustRegion thresholds must satisfy 0 <= accept < shrink < grow < 1, got "
                 f"{self.accept}, {self.shrink}, {self.grow}"
             )
-        if not _is_real(self.dilation) or not self.dilation >= 0:
-            raise ValueError(f"TrustRegion.dilation must be a float >= 0, got {self.dilation!r}")
+        for name in ("dilation", "final_time"):
+            if not _is_real(getattr(self, name)) or not getattr(self, name) >= 0:
+                raise ValueError(f"TrustRegion.{name} must be a float >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.memory, int) or isinstance(self.memory, bool) or self.memory < 0:
             raise ValueError(f"TrustRegion.memory must be an int >= 0, got {self.memory!r}")
         if not isinstance(self.second_order_correction, bool):

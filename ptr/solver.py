@@ -36,6 +36,7 @@ from ptr.curvature import (
     Multipliers,
     curvature_substeps,
     dynamics_metric,
+    final_time_weight,
     free_curvature_entries,
     make_lagrangian_hessian,
     psd_factor,
@@ -325,10 +326,13 @@ class Solver:
             if rule.dilation > 0 and self.problem.time_mode is not TimeMode.FIXED:
                 metric = with_dilation_term(metric or tuple(np.ones(np.shape(r)) for r in state.ref_h),
                                             state.ref.s, self.scaling.s_scale, rule.dilation)
+            final_time = (final_time_weight(state.ref.s, self.scaling.s_scale, rule.final_time)
+                          if rule.final_time > 0 and self.problem.time_mode is not TimeMode.FIXED else 0.0)
         with timer("update"):
             try:
                 weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,
-                           "w_vb": state.cost_scale * settings.w_vb, "curvature": curvature}
+                           "w_vb": state.cost_scale * settings.w_vb, "curvature": curvature,
+                           "final_time": final_time}
                 sub.update(state.model, state.ref_h, constants, metric=metric, **weights)
             except StructureError as err:
                 return self._refuse(state, SubproblemStatus.FAILED, str(err), rule, timer,

@@ -8,6 +8,8 @@ In scaled variables ``z_hat`` (see :mod:`ptr.scaling`) and about a reference
                 + sigma w_vc ||nu||_1                          (virtual control)
                 + sigma w_vb (sum(zeta_ineq) + ||zeta_eq||_1)  (virtual buffers)
                 + sigma w_tr ||z_hat - z_hat_ref||_M^2         (soft trust region)
+                + sigma w_tr c_T (sum_k (s_hat_k - s_hat_ref_k))^2
+                                               (the final time's, free time only)
     subject to  x_hat_{k+1} = M_k z_hat_k + w_hat_k + nu_k     (eq. 23, scaled)
                 G z_hat + g_offset <= zeta_ineq,  zeta_ineq >= 0
                 H z_hat + h_offset  = zeta_eq
@@ -242,6 +244,9 @@ class Subproblem:
         self.Xw_ref = cp.Parameter((N + 1, nx), name="x_hat_ref_w")
         self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
         self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
+        # The final time's rank-one trust term (TrustRegion.final_time).
+        self.sqrt_w_T = cp.Parameter(nonneg=True, name="sqrt_w_T", value=0.0)
+        self.Tw_ref = cp.Parameter(name="T_hat_ref_w", value=0.0)
         self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
 
         # The penalty weights times the cost scale.
@@ -456,6 +461,7 @@ class Subproblem:
         ]
         if problem.time_mode is not TimeMode.FIXED:
             tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_s, self.sh) - self.sw_ref))
+            tr_terms.append(cp.square(self.sqrt_w_T * cp.sum(self.sh) - self.Tw_ref))
         if n_p:
             tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_p, self.ph) - self.pw_ref))
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])
@@ -553,13 +559,16 @@ class Subproblem:
         w_vb: float,
         metric: tuple[np.ndarray, ...] | None = None,
         curvature: dict[str, np.ndarray] | None = None,
+        final_time: float = 0.0,
     ) -> None:
         """Load one iteration's values (no recompilation): the linearization
         ``model`` about the scaled reference ``ref_h = (Xh, Uh, sh, ph)``, the
         trust-region weight ``w_tr`` and per-entry ``metric`` (``(Wx, Wu, Ws,
         Wp)``, default the identity), the penalty weights ``w_vc`` and
         ``w_vb`` of the virtual control and buffers (all in the objective's
-        units), and the curvature factors ``{tag: R[n, a, a]}`` (default none).
+        units), the curvature factors ``{tag: R[n, a, a]}`` (default none),
+        and ``final_time``, the weight ``c_T`` of the final time's trust term
+        (:func:`ptr.curvature.final_time_weight`; free time only, default 0).
 
         Raises :class:`StructureError` when a left-out column is non-zero."""
         self._offsets_only = False
@@ -575,6 +584,9 @@ class Subproblem:
         _set_if_changed(self.w_vc, w_vc)
         _set_if_changed(self.w_vb, w_vb)
         self._set_trust_region(w_tr, ref_h, metric)
+        root_T = np.sqrt(w_tr * final_time)
+        _set_if_changed(self.sqrt_w_T, root_T)
+        _set_if_changed(self.Tw_ref, root_T * float(np.sum(ref_h[2])))
         self._ref_h, self._w_tr = tuple(ref_h), float(w_tr)
         packed = pack(self.problem, ref_h)
         for block in self.curvature_blocks:

@@ -136,12 +136,14 @@ def plan_ugv(
     guess: str = "driven",
     obstacles: str = "keep_out",
     rendezvous: str = "chords",
+    final_heading: str = "modulo",
 ) -> UgvPlan:
-    """Step 2 of Algorithm 1: solve (26) for ``scenario`` (``guess``, ``obstacles``, ``rendezvous``: see
-    :func:`ugv.ugv_problem`)."""
+    """Step 2 of Algorithm 1: solve (26) for ``scenario`` (``guess``, ``obstacles``, ``rendezvous``,
+    ``final_heading``: see :func:`ugv.ugv_problem`)."""
     layout = layout or window_layout(scenario, law)
     kwargs = {} if between_nodes is None else {"between_nodes": between_nodes}
-    problem = ugv_problem(scenario, law, layout, guess=guess, obstacles=obstacles, rendezvous=rendezvous, **kwargs)
+    problem = ugv_problem(scenario, law, layout, guess=guess, obstacles=obstacles, rendezvous=rendezvous,
+                          final_heading=final_heading, **kwargs)
     settings = settings or UGV_SETTINGS
     if verbose != settings.verbose:
         settings = dataclasses.replace(settings, verbose=verbose)

@@ -210,6 +210,26 @@ def keep_out_chords(guess: ptr.Guess, v_max: float, lo: int = 8, hi: int = 64) -
     return int(min(max(math.ceil(longest / PIECE_LENGTH), lo), hi))
 
 
+def final_heading_constraint(theta_f: float, N: int) -> ptr.NonconvexConstraint:
+    """The final heading of (26) up to whole turns: ``(cos theta_N, sin theta_N)
+    = (cos theta_f, sin theta_f)`` at the final node, an equality PTR
+    linearizes, in place of the boundary value ``theta_N = theta_f``.
+
+    A heading is an angle, but the bicycle's state (18) integrates it without
+    wrapping, so a boundary value fixes the number of whole turns the plan
+    makes. PTR cannot change that number: a plan that winds once more than
+    the boundary value (a loop its steps made around a window) has to unwind
+    it on its last interval, and stalls with the virtual control there
+    (scattered list 1042 of ``benchmarks.clustering``: 390 iterations,
+    stalled, with a 2.3 km defect on the last interval; converged with this)."""
+    cos_f, sin_f = math.cos(theta_f), math.sin(theta_f)
+
+    def fn(x, u, p, c):
+        return jnp.array([jnp.cos(x[2]) - cos_f, jnp.sin(x[2]) - sin_f])
+
+    return ptr.NonconvexConstraint(name="final_heading", fn=fn, nodes=[N], kind=ptr.ConstraintKind.EQUALITY)
+
+
 def ugv_problem(
     scenario: Scenario,
     law: RecoveryLaw,
@@ -221,6 +241,7 @@ def ugv_problem(
     guess: str = "driven",
     obstacles: str = "keep_out",
     rendezvous: str = "chords",
+    final_heading: str = "modulo",
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -249,7 +270,15 @@ def ugv_problem(
     inflated by :func:`obstacle_margin` at ``between_nodes`` points inside
     every interval, the intervals outside the windows capped in length so
     that the margin bounds the chord sagitta between the points.
+
+    ``final_heading``: ``"modulo"`` (the default, :func:`final_heading_constraint`:
+    the scenario's final heading up to whole turns, as the plan checker reads
+    it), or ``"turns"``, the former boundary value for comparison: the
+    heading fixed to the guess's unwrapped final heading, so that the plan
+    has to make the guess's whole turns.
     """
+    if final_heading not in ("modulo", "turns"):
+        raise ValueError(f"ugv_problem: final_heading must be 'modulo' or 'turns', not {final_heading!r}")
     if rendezvous not in ("chords", "points"):
         raise ValueError(f"ugv_problem: rendezvous must be 'chords' or 'points', not {rendezvous!r}")
     if obstacles not in ("keep_out", "sagitta"):
@@ -389,6 +418,10 @@ def ugv_problem(
                 )
                 for c, (k1, k2) in zip(scenario.clusters, layout.windows, strict=True)
             )
+    theta_f = float(driven.final_heading)
+    terminal: tuple[ptr.NonconvexConstraint, ...] = ()
+    if final_heading == "modulo":
+        terminal, theta_f = (final_heading_constraint(theta_f, N),), math.nan
     return ptr.Problem(
         name="ugv",
         nx=4,
@@ -408,10 +441,10 @@ def ugv_problem(
         initial_state=scenario.ugv_start,
         # The final heading up to whole turns: the guess's (the scenario's plus
         # the turns its route makes; the plan checker compares headings modulo 2 pi).
-        final_state=np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]]),
+        final_state=np.array([*scenario.ugv_final[:2], theta_f, scenario.ugv_final[3]]),
         convex_cost=cost,
         convex_constraints=constraints,
-        nonconvex_constraints=obstacles + continuous,
+        nonconvex_constraints=obstacles + continuous + terminal,
         time_offset=scenario.T0,
         # Inputs act through intervals of minutes: a steering angle of
         # L / (v_max * dt) already turns the UGV by a radian over one interval,

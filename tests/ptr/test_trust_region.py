@@ -65,6 +65,7 @@ def test_second_order_correction_is_tried_below_grow_only() -> None:
         ({"memory": -1}, r"TrustRegion.memory must be an int >= 0, got -1"),
         ({"memory": 2.0}, r"TrustRegion.memory must be an int >= 0, got 2.0"),
         ({"dilation": -1.0}, r"TrustRegion.dilation must be a float >= 0, got -1.0"),
+        ({"final_time": float("nan")}, r"TrustRegion.final_time must be a float >= 0, got nan"),
     ],
 )
 def test_trust_region_rejects_bad_values(kw: dict, pattern: str) -> None:
@@ -256,31 +257,56 @@ def test_the_dilation_term_weighs_a_step_by_the_mean_dilation_not_the_bounds() -
         np.testing.assert_allclose((Ws - 0.5) * (ds / s_scale) ** 2, 10.0 * 0.25**2)
 
 
-def test_the_dilation_term_keeps_the_first_steps_from_collapsing_the_final_time() -> None:
+def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
     """Minimum time from (0.5, 2) (the zoo's double integrator, moving away
     from the target): from the straight-line guess the first linearization
-    offers a final time at its lower bound; without the dilation's own trust
-    term (the default, 0) PTR takes that step and stops STALLED at an
-    infeasible stationary point of the l1 merit (the virtual control in use);
-    with ``dilation = 10`` it converges to the certified optimum. Fixed-time
-    problems are unaffected (the term weighs the dilation only)."""
+    offers a final time at its lower bound. Without a trust term of the time
+    of its own (``dilation = final_time = 0``) PTR takes that step and stops
+    STALLED at an infeasible stationary point of the l1 merit (the virtual
+    control in use). The final time's rank-one term (the default,
+    ``final_time = 10``) or the per-interval dilation term (``dilation =
+    10``) each lead it to the certified optimum. Fixed-time problems are
+    unaffected (both terms weigh the dilation only)."""
     from problems.zoo import by_name
 
-    def with_dilation(settings: ptr.Settings, value: float) -> ptr.Settings:
-        return dataclasses.replace(settings, trust_region=dataclasses.replace(settings.trust_region,
-                                                                              dilation=value))
+    def with_terms(settings: ptr.Settings, dilation: float, final_time: float) -> ptr.Settings:
+        return dataclasses.replace(settings, trust_region=dataclasses.replace(
+            settings.trust_region, dilation=dilation, final_time=final_time))
 
-    assert ptr.TrustRegion().dilation == 0.0
+    assert ptr.TrustRegion().dilation == 0.0 and ptr.TrustRegion().final_time == 10.0
     case = by_name("double_integrator_+0.5_+2")
     solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
-    without = solver.solve()
+    without = solver.solve(settings=with_terms(solver.settings, 0.0, 0.0))
     assert without.status is ptr.Status.STALLED
     assert without.history[-1].vc > solver.settings.tol_virtual
-    on = solver.solve(settings=with_dilation(solver.settings, 10.0))
-    assert on.converged, on.message
-    assert case.relative_error(on.cost) < 1e-6
+    runs = {terms: solver.solve(settings=with_terms(solver.settings, *terms)) for terms in ((0.0, 10.0), (10.0, 0.0))}
+    for terms, on in runs.items():
+        assert on.converged, (terms, on.message)
+        assert case.relative_error(on.cost) < 1e-6, terms
+    assert [r.cost for r in solver.solve().history] == [r.cost for r in runs[0.0, 10.0].history]
     fixed = by_name("lq_oscillator_min_energy")
     fixed_solver = ptr.Solver(fixed.problem(), ptr.Settings(verbose=False))
-    off = fixed_solver.solve()
-    on = fixed_solver.solve(settings=with_dilation(fixed_solver.settings, 10.0))
-    assert [r.cost for r in on.history] == [r.cost for r in off.history]
+    off = fixed_solver.solve(settings=with_terms(fixed_solver.settings, 0.0, 0.0))
+    for terms in ((10.0, 0.0), (0.0, 10.0), (30.0, 30.0)):
+        on = fixed_solver.solve(settings=with_terms(fixed_solver.settings, *terms))
+        assert [r.cost for r in on.history] == [r.cost for r in off.history], terms
+
+
+def test_the_final_time_term_charges_the_total_only() -> None:
+    """``final_time_weight``: the rank-one term ``c (sum s_hat - sum s_hat_ref)^2``
+    charges a change of every interval by the fraction r of its dilation
+    ``final_time * N * r^2``, what the per-interval dilation term charges for
+    it, whatever the scaling; time moved between intervals is free."""
+    from ptr.curvature import final_time_weight, with_dilation_term
+
+    s_ref = np.array([1.0, 1.0, 1.0, 1.0])
+    for s_scale in (0.1, 7.0):
+        c = final_time_weight(s_ref, s_scale, 10.0)
+        r = 0.25
+        dsh = r * s_ref / s_scale  # every interval by r, in scaled units
+        np.testing.assert_allclose(c * np.sum(dsh) ** 2, 10.0 * s_ref.size * r**2)
+        base = (np.ones((5, 2)), np.ones((5, 1)), np.zeros(4), np.zeros(0))
+        Ws = with_dilation_term(base, s_ref, s_scale, weight=10.0)[2]
+        np.testing.assert_allclose(np.sum(Ws * dsh**2), c * np.sum(dsh) ** 2)
+        moved = np.array([1.0, -1.0, 0.5, -0.5]) / s_scale
+        assert c * np.sum(moved) ** 2 == 0.0

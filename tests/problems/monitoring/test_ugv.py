@@ -5,6 +5,7 @@ independently at its nodes and, by dense SciPy integration, between them."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.ugv import (
     UGV_SETTINGS,
+    final_heading_constraint,
     launch_flight_bound,
     obstacle_margin,
     rendezvous_points,
@@ -93,7 +95,8 @@ def test_reference_plan_converges_and_holds_at_the_nodes(scenario, law, referenc
     assert result.converged, result.message
     X, U, t = result.X, result.U, result.t
     np.testing.assert_allclose(X[0], scenario.ugv_start, atol=1e-6)
-    np.testing.assert_allclose(X[-1], scenario.ugv_final, atol=1e-6)
+    np.testing.assert_allclose(X[-1, [0, 1, 3]], scenario.ugv_final[[0, 1, 3]], atol=1e-6)
+    assert abs(math.remainder(X[-1, 2] - scenario.ugv_final[2], 2 * math.pi)) <= 1e-6  # an angle
     assert t[0] == scenario.T0 and np.all(np.diff(t) > 0)
     assert np.all(X[:, 3] >= -1e-7) and np.all(X[:, 3] <= scenario.ugv_v_max * (1 + 1e-7))
     assert np.all(np.abs(U[:, 0]) <= scenario.ugv_a_max * (1 + 1e-7))
@@ -224,3 +227,29 @@ def test_windows_last_long_enough_for_a_launch_and_the_recovery(scenario, law) -
     guess = problem.guess(problem.constant_values())
     for k1, k2 in window_layout(short, law).windows:
         assert float(np.sum(guess.s[k1:k2])) >= T_w - 1e-6
+
+
+def test_the_final_heading_holds_up_to_whole_turns(scenario, law) -> None:
+    """(26)'s final heading is an angle: the default constraint is met at
+    ``theta_f + 2 pi k`` for every ``k`` and nowhere else, the boundary value
+    leaves the heading free; ``final_heading="turns"`` keeps the former
+    boundary value (the guess's unwrapped heading)."""
+    con = final_heading_constraint(0.7, 30)
+    assert list(con.nodes) == [30] and con.kind is ptr.ConstraintKind.EQUALITY
+
+    def residual(theta: float) -> float:
+        return float(np.max(np.abs(np.asarray(con.fn(np.array([0.0, 0.0, theta, 0.0]), np.zeros(2), None, {})))))
+
+    for k in (-2, -1, 0, 1, 3):
+        assert residual(0.7 + 2 * math.pi * k) <= 1e-12
+    for off in (0.3, -1.0, math.pi, 2 * math.pi - 0.2):  # the chord between the headings, in the max norm
+        assert residual(0.7 + off) >= 2 * abs(math.sin(off / 2)) / math.sqrt(2) - 1e-12 > 0.1
+    layout = window_layout(scenario, law)
+    default = ugv_problem(scenario, law, layout)
+    assert np.isnan(default.final_state[2]) and np.all(np.isfinite(default.final_state[[0, 1, 3]]))
+    assert default.nonconvex_constraints[-1].name == "final_heading"
+    turns = ugv_problem(scenario, law, layout, final_heading="turns")
+    assert math.remainder(turns.final_state[2] - scenario.ugv_final[2], 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert "final_heading" not in [c.name for c in turns.nonconvex_constraints]
+    with pytest.raises(ValueError, match="final_heading must be 'modulo' or 'turns', not 'free'"):
+        ugv_problem(scenario, law, layout, final_heading="free")
