@@ -108,7 +108,7 @@ class ReplanRecord:
     (every solve of the attempt); ``status``: ``adopted`` or why not (``not converged (...)``, ``late``, ``too
     long``, ``check: ...``), ``fallback`` when the law (27) was taken instead; the PTR iterations; ``moved``
     [m]: how far the forecast was from the current recovery's end; ``energy`` and ``T`` of the adopted
-    solution (NaN when none)."""
+    solution (NaN when none); ``goal``: the forecast it aimed at (the UGV's position at ``t_r``)."""
 
     run: int
     sortie: int
@@ -123,6 +123,7 @@ class ReplanRecord:
     moved: float
     energy: float
     T: float
+    goal: tuple[float, float] = (math.nan, math.nan)
 
     @property
     def adopted(self) -> bool:

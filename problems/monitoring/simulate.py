@@ -278,6 +278,8 @@ class SortieOutcome:
     accel_max: float
     failures: tuple[Failure, ...]
     trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # The flown path (t, positions [n, 2]) over the sortie, launch to t_r (kept with the trace, for the run record).
+    flight: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
     x_r: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UAV's state at t_r
     p_g: np.ndarray | None = field(default=None, repr=False, compare=False)  # the UGV's position at t_r
     # Re-planned runs only: whether the monitoring stopped on energy, when the UAV left (t_depart is the end
@@ -371,6 +373,9 @@ class SimulationReport:
     ugv: list[UgvOutcome] = field(default_factory=list)
     replan: ReplanSettings | None = None
     replans: list[ReplanRecord] = field(default_factory=list)
+    #: The traced run's disturbed UGV (``trace_run``; None undisturbed or without a traced run), for the run record.
+    traced_ugv: ActualUgv | None = field(default=None, repr=False, compare=False)
+    trace_run: int | None = None
 
     def lost(self, run: int | None = None) -> int:
         """Rendezvous lost (a sortie with a ``recovery`` or ``energy`` failure), in ``run`` or in all runs."""
@@ -972,8 +977,9 @@ def _outcome(
     at = np.flatnonzero(np.einsum("ni,ij,nj->n", dxr, plan.P_c, dxr) <= eps)
     arrival = float(ret.t[at[0]]) if at.size else None
 
-    trace = None
+    trace = flown = None
     if keep_trace:
+        flown = (flight.t.copy(), flight.X[:, :2].copy())
         E_mon = np.zeros(flight.t.size)
         n_l, n_m = prep.launch.t.size, monitor_part.t.size
         E_mon[n_l:n_l + n_m] = drawn(monitor_part.t)
@@ -986,7 +992,8 @@ def _outcome(
         t_l=s.t_l, t_b=s.t_b, t_e=s.t_e, t_depart=t_d, t_r=s.t_r, mode=mode,
         energy_launch=E_launch, energy_station=E_station, energy_monitoring=E_monitoring, energy_return=E_return,
         V_c=vc, arrival=arrival, arrival_miss=miss, speed_max=float(speed[i]), accel_max=float(accel[m]),
-        failures=tuple(failures), trace=trace, x_r=x_r.copy(), p_g=np.asarray(prep.p_r, float).copy(), **extra,
+        failures=tuple(failures), trace=trace, flight=flown, x_r=x_r.copy(), p_g=np.asarray(prep.p_r, float).copy(),
+        **extra,
     )
 
 
@@ -1104,7 +1111,8 @@ def _execute_replanned(
                                 solve_s=attempt.solve_s, status=status, fallback=fallback,
                                 iterations=attempt.iterations, moved=moved,
                                 energy=attempt.leg.energy if attempt.adopted else math.nan,
-                                T=attempt.leg.T if attempt.adopted else math.nan))
+                                T=attempt.leg.T if attempt.adopted else math.nan,
+                                goal=(float(goal[0]), float(goal[1]))))
 
     t = s.t_b
     next_decision = s.t_b
@@ -1218,7 +1226,7 @@ def simulate_plan(
         raise ValueError(f"replan must be a ReplanSettings or None, got {replan!r}")
     report = SimulationReport(scenario=scenario.name, runs=runs, seed=seed, model=model, execution=execution,
                               energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon,
-                              disturbance=disturbance, replan=replan)
+                              disturbance=disturbance, replan=replan, trace_run=trace_run)
     children = np.random.SeedSequence(seed).spawn(runs)
     if disturbance is not None:
         path = PlannedPath.of(traj, scenario, disturbance.control_period)
@@ -1232,6 +1240,8 @@ def simulate_plan(
                 seeds = ugv_seeds[run:run + DRIVE_BATCH]
                 batch = drive(path, disturbance, [np.random.default_rng(q) for q in seeds])
             actual = batch[run % DRIVE_BATCH]
+            if run == trace_run:
+                report.traced_ugv = actual
             report.ugv.append(UgvOutcome(run=run, arrival=actual.arrival, lateness=actual.lateness,
                                          deviation=actual.deviation, stops=len(actual.stops),
                                          stopped=float(sum(d for _a, d in actual.stops))))

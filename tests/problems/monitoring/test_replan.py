@@ -215,3 +215,65 @@ def test_settings_and_the_command_line(tmp_path, plan: dict, capsys: pytest.Capt
     assert "--replan-period" in err and err.count("\n") == 1
     assert main(["simulate", str(scenario_file), str(plan_file), "--runs", "1", "--replan"]) == 0
     assert "nothing re-planned" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------------------------------- the law's fallback
+
+
+HIGH = MonitoringModel(low=3.0, high=4.0, noise=0.2)  # 3-4x break-even: the UAVs stop monitoring on energy early
+DRIFT = Disturbance(heading_drift=5e-3, speed_noise=0.05)  # the UGV drifts ~0.4 m off its path by t_r
+
+
+def _law_closed_form(law: RecoveryLaw, x0: np.ndarray, goal: np.ndarray, T: float, c1: float,
+                     c2: float) -> tuple[np.ndarray, float]:
+    """The linear law (27), ``u = K (x - (goal, 0))``, flown for ``T`` from ``x0`` in closed form:
+    ``z(T) = expm(A_cl T) z0`` with ``z = x - (goal, 0)``, and its energy (5), ``int z^T Q z dt`` with ``Q =
+    c2 C_v^T C_v + c1 K^T K``, from the Lyapunov equation ``A_cl^T W + W A_cl = -Q``: ``z0^T (W - Phi^T W Phi)
+    z0``, ``Phi = expm(A_cl T)``."""
+    from scipy.linalg import expm, solve_continuous_lyapunov
+
+    A_cl = np.zeros((4, 4))
+    A_cl[:2, 2:] = np.eye(2)
+    A_cl[2:, :] = law.K
+    z0 = np.asarray(x0, float) - np.concatenate([goal, [0.0, 0.0]])
+    C_v = np.hstack([np.zeros((2, 2)), np.eye(2)])
+    Q = c2 * C_v.T @ C_v + c1 * law.K.T @ law.K
+    W = solve_continuous_lyapunov(A_cl.T, -Q)
+    Phi = expm(A_cl * T)
+    return Phi @ z0 + np.concatenate([goal, [0.0, 0.0]]), float(z0 @ (W - Phi.T @ W @ Phi) @ z0)
+
+
+def test_a_replan_not_adopted_falls_back_to_the_law_when_T_rec_is_left(scenario: Scenario, plan: dict,
+                                                                         law: RecoveryLaw) -> None:
+    """No re-solve is in time (a deadline of 1 ns): with T_rec left before t_r the UAV flies the linear law (27)
+    toward the forecast; with less, it keeps its current recovery. The law's flight is checked in closed form
+    (matrix exponential, the energy from a Lyapunov equation), not by the simulation's integration."""
+    uav = scenario.uav
+    report = simulate_plan(scenario, plan, runs=1, seed=0, model=HIGH, disturbance=DRIFT,
+                           replan=ReplanSettings(deadline=1e-9))
+    records = report.replans
+    assert records and all(r.status.startswith("late") and not r.adopted for r in records)
+    by_sortie = {o.sortie: o for o in report.outcomes}
+    fell_back = [r for r in records if r.fallback]
+    assert fell_back, [(r.t, r.reason, r.status) for r in records]
+    for r in records:  # the law is taken exactly when T_rec is left (and the battery has its V_e)
+        assert r.fallback == (900.0 - r.t >= uav.T_rec * (1 - 1e-9)), r
+    for r in fell_back:
+        o = by_sortie[r.sortie]
+        last = [x for x in records if x.sortie == r.sortie and x.fallback][-1]
+        assert o.mode is ReturnMode.REPLANNED_LAW and o.replanned is None
+        assert o.t_leave == pytest.approx(o.t_r - uav.T_rec, abs=1e-6)  # it leaves at t_r - T_rec (17)
+        # The UAV on station at rest at its departure, the law toward the forecast it fell back on.
+        x0 = np.concatenate([plan["sorties"][o.sortie]["recovery"]["x"][0][:2], [0.0, 0.0]])
+        x_end, energy = _law_closed_form(law, x0, np.array(last.goal), uav.T_rec, uav.c1, uav.c2)
+        dx = x_end - np.concatenate([last.goal, [0.0, 0.0]])
+        assert float(dx @ law.P_c @ dx) <= uav.epsilon * (1 + 1e-6)  # (17): converged within T_rec
+        assert np.linalg.norm(np.array(last.goal) - o.p_g) < 1.0  # the forecast: the UGV's actual position within 1 m
+        # The simulation flew that law (the forecast stayed within the 0.25 m deadband: no correction in flight).
+        assert np.linalg.norm(o.x_r - x_end) < 1e-6
+        assert o.energy_return == pytest.approx(energy, abs=1e-3)
+        assert o.energy_launch + o.energy_station + o.energy_monitoring + energy <= uav.energy_max
+        assert not o.lost, o.failures
+    assert any(not r.fallback for r in records)  # and a later one, with less than T_rec left, kept its recovery
+    kept = {r.sortie for r in records if not r.fallback} - {r.sortie for r in fell_back}
+    assert all(by_sortie[i].mode is ReturnMode.HOVER for i in kept)
