@@ -2,9 +2,10 @@
 
     ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--orders K] [--node-only] [--quiet] [--workers W]
     ptr-mission check SCENARIO PLAN
-    ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--disturbance FILE] [--ugv-... X]
+    ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--record-run R] [--disturbance FILE]
+                                       [--ugv-... X] [--replan] [--replan-... X]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
-    ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]
+    ptr-mission view PLAN [--scenario SCENARIO] [--out FILE] [--run RUN_JSON]
 
 ``plan`` runs Algorithm 1 (steps 1-4) on SCENARIO (default: the shipped
 reference scenario), shows the UGV's PTR iteration table and one line per
@@ -33,7 +34,9 @@ Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 an unknown monitoring energy draw (and, with ``--ugv-...`` options, a disturbed
 UGV; with ``--replan``, online re-planning of the UAVs' recoveries toward it);
 exit 0 when no UAV misses its recovery or exceeds E_max, 1 otherwise, 2 for
-unreadable input.
+unreadable input. With ``--out DIR`` it also writes the run record of run ``--record-run``
+(``DIR/run.json``, format ``ptr-mission-run/1``, :mod:`problems.monitoring.run_record`), its report section
+``DIR/simulation.md`` and the viewer over it ``DIR/simulation.html``, moved into place together.
 ``sweep`` plans and checks ``--count`` random scenarios (seeds S, S+1, ...;
 by default the benchmark seeds ``generate.BENCHMARK_SEEDS``, broad style)
 on Dask and writes DIR/sweep.json, DIR/index.html (a table linking every
@@ -86,7 +89,11 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument("plan", help="plan.json")
     simulate.add_argument("--runs", type=int, default=50, help="runs (default 50)")
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    simulate.add_argument("--out", default=None, help="folder for the energy figure (default: none)")
+    simulate.add_argument("--out", default=None,
+                          help="folder for the energy figure and the run record of one run: run.json "
+                               "(ptr-mission-run/1), simulation.md, simulation.html (default: none)")
+    simulate.add_argument("--record-run", type=int, default=0, metavar="R",
+                          help="the run the figure and run record show (default 0)")
     ugv = simulate.add_argument_group("UGV disturbances (default: none, the UGV follows its plan perfectly; "
                                       "docs/mission.md)")
     ugv.add_argument("--disturbance", default=None, metavar="FILE",
@@ -137,6 +144,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--scenario", default=None,
                       help="scenario TOML (default: scenario.toml beside the plan, else the shipped one of its name)")
     view.add_argument("--out", default=None, help="output file (default: mission.html beside the plan)")
+    view.add_argument("--run", default=None, metavar="RUN_JSON",
+                      help="a run record of this plan (ptr-mission simulate --out DIR writes DIR/run.json): show the "
+                           "simulated run over the plan (default output: simulation.html beside the record)")
     return parser
 
 
@@ -278,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "view":
         from problems.monitoring.viewer import main_view
 
-        return main_view(args.plan, args.scenario, args.out)
+        return main_view(args.plan, args.scenario, args.out, run_path=args.run)
     if args.command == "simulate":
         from problems.monitoring.disturbance import OPTIONS, DisturbanceError, disturbance_from
         from problems.monitoring.simulate import main_simulate
@@ -301,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"ptr-mission simulate: --replan-{option.replace('_', '-')}: {err}", file=sys.stderr)
                 return 2
         return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out,
-                             disturbance=disturbance, replan=replan)
+                             disturbance=disturbance, replan=replan, record_run=args.record_run)
     return _check_command(args)
 
 

@@ -106,7 +106,8 @@ class ReplanRecord:
     """One re-plan: the run, sortie, target and UAV; the simulated time ``t``; ``reason`` (``period``,
     ``energy``: the UAV stopped monitoring, ``departure``: the last one before it leaves); wall ``solve_s``
     (every solve of the attempt); ``status``: ``adopted`` or why not (``not converged (...)``, ``late``, ``too
-    long``, ``check: ...``), ``fallback`` when the law (27) was taken instead; the PTR iterations; ``moved``
+    long``, ``check: ...``; ``given up: ...`` when the sortie has spent more than E_max, :attr:`given_up`),
+    ``fallback`` when the law (27) was taken instead; the PTR iterations; ``moved``
     [m]: how far the forecast was from the current recovery's end; ``energy`` and ``T`` of the adopted
     solution (NaN when none); ``goal``: the forecast it aimed at (the UGV's position at ``t_r``)."""
 
@@ -128,6 +129,12 @@ class ReplanRecord:
     @property
     def adopted(self) -> bool:
         return self.status == "adopted"
+
+    @property
+    def given_up(self) -> bool:
+        """Not a solve: the sortie was already over E_max, so no re-plan could end it within E_max; logged once,
+        after which that sortie is not re-planned again."""
+        return self.status.startswith("given up")
 
 
 @dataclass(frozen=True)

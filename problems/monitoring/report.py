@@ -111,3 +111,72 @@ def render_report(
         out += ["", "## Figures", ""]
         out += [f"![{name}]({name})" for name in figures]
     return "\n".join(out) + "\n"
+
+
+def _num(x: Any, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def render_run(run: dict[str, Any], max_replans: int = 200) -> str:
+    """The report's section of a simulated run (a checked run record, ``ptr-mission-run/1``,
+    :mod:`problems.monitoring.run_record`): the settings, the rendezvous lost over all runs and why, the
+    recorded run's UGV (planned against actual), its sorties (planned and actual times, how each returned, lost
+    or not and why) and its re-plans (time, why, wall solve time, status, adopted or not; at most
+    ``max_replans`` rows)."""
+    sim, summary, r = run["simulation"], run["summary"], run["run"]
+    out = [f"## Simulated run {r['run']} of {sim['runs']} (seed {sim['seed']})", "",
+           f"- **Plan executed:** {run['plan'].get('scenario')}, T_f {_num(run['plan'].get('T_f'), '.1f')} s "
+           f"(plan SHA-256 `{run['plan']['sha256'][:16]}...`)",
+           f"- **Monitoring draw:** {sim.get('model_text', '')}; early return: {sim.get('early_return', '')}",
+           f"- **UGV:** "
+           f"{(sim.get('disturbance_text') or 'undisturbed, on its plan').removeprefix('UGV disturbance: ')}",
+           f"- **Re-planning:** "
+           f"{(sim.get('replan_text') or 'off (the plan executed as it is)').removeprefix('re-planning: ')}"]
+    why = summary.get("lost_because", {})
+    out.append(f"- **Rendezvous lost, all runs:** {summary['lost']} of {summary['sorties']} (position: not within "
+               f"epsilon of the UGV at t_r, 1 m slack: {why.get('position', 0)}; energy: over E_max: "
+               f"{why.get('energy', 0)}), in {summary.get('failed_runs', 0)} of {sim['runs']} runs with a failure")
+    rp = summary.get("replans")
+    if rp:
+        out.append(f"- **Re-plans, all runs:** {rp['count']} ({rp['adopted']} adopted, {rp['fallback']} fell back "
+                   f"to the law (27)), solve time median {_num(rp['solve_median_s'], '.3f')} s, max "
+                   f"{_num(rp['solve_max_s'], '.3f')} s; {rp.get('given_up', 0)} sorties given up (already over "
+                   "E_max)")
+    u = r["ugv"]
+    if u is not None:
+        arrival = "never (within the time driven)" if u["arrival"] is None else f"{u['arrival']:.1f} s"
+        stops = ", ".join(f"{a:.0f} s for {d:.0f} s" for a, d in u["stops"]) or "none"
+        out.append(f"- **This run's UGV, planned against actual:** planned arrival T_f "
+                   f"{_num(run['plan'].get('T_f'), '.1f')} s, actual {arrival}; largest lateness "
+                   f"{u['lateness']:.1f} s; largest distance from the planned path {u['deviation']:.2f} m; "
+                   f"stops: {stops}")
+    out += ["", f"### Sorties of run {r['run']}", ""]
+    rows = []
+    for s in r["sorties"]:
+        rows.append([s["target"], s["uav"], f"{s['t_b']:.1f}", f"{s['t_e']:.1f}", f"{s['t_depart']:.1f}",
+                     f"{s['t_leave']:.1f}", f"{s['t_r']:.1f}", s["mode"], s["replans"],
+                     _num(s["energy"]["total"], ".0f"),
+                     f"LOST ({s['lost_because']})" if s["lost"] else "recovered"])
+    out.append(_table(["target", "UAV", "t_b", "t_e planned", "monitoring ended", "left", "t_r", "return",
+                       "re-plans", "energy [J]", "rendezvous"], rows))
+    lost = [s for s in r["sorties"] if s["lost"]]
+    if lost:
+        out += ["", "Lost rendezvous:", ""]
+        out += [f"- target {s['target']} (UAV {s['uav']}), {s['lost_because']}: "
+                + "; ".join(f["message"] for f in s["failures"] if f["item"] in ("recovery", "energy"))
+                for s in lost]
+    if sim.get("replan") is not None:
+        out += ["", f"### Re-plans of run {r['run']}", ""]
+        replans = r["replans"]
+        if not replans:
+            out.append("None: the forecast of the UGV never moved beyond the triggers.")
+        else:
+            rows = [[x["target"], x["uav"], f"{x['t']:.1f}", x["reason"], _num(x["solve_s"], ".3f"),
+                     x["iterations"], x["status"],
+                     "given up" if x["given_up"] else "adopted" if x["adopted"] else
+                     "law (27)" if x["fallback"] else "kept"] for x in replans[:max_replans]]
+            out.append(_table(["target", "UAV", "t [s]", "why", "solve [s]", "iterations", "status", "outcome"],
+                              rows))
+            if len(replans) > max_replans:
+                out.append(f"\n({len(replans) - max_replans} more in run.json)")
+    return "\n".join(out) + "\n"

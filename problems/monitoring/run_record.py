@@ -304,3 +304,29 @@ def read_run_record(path: str | Path, plan: Mapping[str, Any] | None = None) -> 
         return check_run_record(record, plan)
     except RunRecordError as err:
         raise RunRecordError(f"{path}: {err}") from None
+
+
+# --------------------------------------------------------------------------------------------------- outputs
+
+REPORT = "simulation.md"
+VIEWER = "simulation.html"
+
+
+def write_run_outputs(out: str | Path, scenario: Any, plan: Mapping[str, Any], report: Any) -> list[Path]:
+    """``ptr-mission simulate --out DIR``: the energy figure, ``run.json``, ``simulation.md`` (the report's
+    section, :func:`problems.monitoring.report.render_run`) and ``simulation.html`` (the viewer over the run),
+    staged and moved into ``out`` together once all are written (:class:`~problems.monitoring.outputs.
+    StagedOutputs`): an error or a kill leaves ``out`` as it was. Returns the paths written."""
+    from problems.monitoring.outputs import StagedOutputs
+    from problems.monitoring.report import render_run
+    from problems.monitoring.simulate import FIGURE, energy_figure
+    from problems.monitoring.viewer import write_viewer
+
+    record = check_run_record(run_record(report, plan), plan)
+    with StagedOutputs(out) as stage:
+        energy_figure(report, stage.path(FIGURE), run=report.trace_run)
+        write_run_record(stage.path(FILENAME), record)
+        text = f"# Simulation of {report.scenario}\n\n" + render_run(record)
+        write_atomically(stage.path(REPORT), text)
+        write_viewer(stage.path(VIEWER), scenario, plan, None, run=record)
+        return stage.commit(order=(FIGURE, REPORT, VIEWER, FILENAME))

@@ -527,15 +527,18 @@ def format_runs(report: SimulationReport, max_rows: int = 10) -> list[str]:
 
 def replan_summary(report: SimulationReport) -> dict[str, Any]:
     """The re-plans of a report: how many, adopted, falling back to the law (27), by reason, and their wall solve
-    time [s] (median, max; NaN without re-plans)."""
-    records = report.replans
+    time [s] (median, max; NaN without re-plans); ``given_up``: the sorties given up (over E_max, logged once,
+    not counted as re-plans)."""
+    given_up = sum(r.given_up for r in report.replans)
+    records = [r for r in report.replans if not r.given_up]
     times = np.array([r.solve_s for r in records])
     reasons = {reason: sum(r.reason == reason for r in records) for reason in ("period", "energy", "departure")}
     return {"count": len(records), "adopted": sum(r.adopted for r in records),
             "fallback": sum(r.fallback for r in records), "late": sum(r.status.startswith("late") for r in records),
             "reasons": reasons, "solve_median_s": float(np.median(times)) if times.size else math.nan,
             "solve_max_s": float(times.max()) if times.size else math.nan,
-            "iterations_median": float(np.median([r.iterations for r in records])) if records else math.nan}
+            "iterations_median": float(np.median([r.iterations for r in records])) if records else math.nan,
+            "given_up": given_up}
 
 
 def format_replans(report: SimulationReport) -> list[str]:
@@ -543,13 +546,15 @@ def format_replans(report: SimulationReport) -> list[str]:
     assert report.replan is not None
     n = replan_summary(report)
     lines = [report.replan.describe()]
+    gave_up = (f"; {n['given_up']} sorties given up, already over E_max (not re-planned again)" if n["given_up"]
+               else "")
     if not n["count"]:
-        return [*lines, "Re-plans: none (the forecast never moved beyond the triggers)"]
+        return [*lines, "Re-plans: none (the forecast never moved beyond the triggers)" + gave_up]
     reasons = ", ".join(f"{k} {v}" for k, v in n["reasons"].items())
     lines.append(f"Re-plans: {n['count']} ({n['count'] / report.runs:.1f} per run; {reasons}): {n['adopted']} adopted, "
                  f"{n['fallback']} fell back to the law (27), {n['count'] - n['adopted'] - n['fallback']} kept the "
                  f"current recovery ({n['late']} late); solve time median {n['solve_median_s']:.3f} s, max "
-                 f"{n['solve_max_s']:.3f} s; {n['iterations_median']:.0f} PTR iterations at the median")
+                 f"{n['solve_max_s']:.3f} s; {n['iterations_median']:.0f} PTR iterations at the median" + gave_up)
     return lines
 
 
@@ -1067,6 +1072,7 @@ def _execute_replanned(
     cur = _Recovery("plan", np.asarray(prep.p_plan, float), s.t_r - s.t_e, s.gamma)
     stopped: float | None = None  # when the monitoring stopped on energy
     count = 0
+    given_up = False  # no re-plan can end within E_max: logged once, never re-planned again
 
     def station_energy(t: float) -> float:
         return float(_station_state(prep, t)[4])
@@ -1076,15 +1082,26 @@ def _execute_replanned(
         return E_launch + station_energy(t) + draw.energy_on(t if stopped is None else min(t, stopped))
 
     def decide(t: float, reason: str) -> None:
-        nonlocal cur, count
+        nonlocal cur, count, given_up
+        if given_up:
+            return
         goal = np.asarray(where(t), float)
         moved = float(np.linalg.norm(goal - cur.goal))
         if not moved > (settings.trigger if reason == "period" else settings.trigger_commit):
             return
+        E_now = spent(t)
+        if E_now > E_max:
+            # Every recovery spends E >= 0 (5) and the spent energy never falls: no re-plan, now or later, can
+            # end this sortie within E_max (the check's E_spent + E <= E_max), nor can the law (27).
+            given_up = True
+            log.append(ReplanRecord(run=run, sortie=s.index, target=s.target, uav=s.uav, t=t, reason=reason,
+                                    solve_s=0.0, status=f"given up: spent {E_now:.1f} > E_max = {E_max:g} (no "
+                                    "recovery can end within E_max)", fallback=False, iterations=0, moved=moved,
+                                    energy=math.nan, T=math.nan, goal=(float(goal[0]), float(goal[1]))))
+            return
         p_now = _station_state(prep, t)[:2]
         solver = replanner()
         e_lin = solver.linear_energy(p_now, goal)
-        E_now = spent(t)
         caps = [min(s.gamma - settings.reserve, e_lin)]
         second = min(e_lin, E_max - E_now - settings.reserve)
         if second > caps[0] + 1e-6:
@@ -1327,14 +1344,23 @@ def main_simulate(
     out_dir: str | Path | None = None,
     disturbance: Disturbance | None = None,
     replan: ReplanSettings | None = None,
+    record_run: int = 0,
 ) -> int:
-    """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S]``: print the table (and, with
-    ``out_dir``, write ``out_dir/simulation_energy.png``). Exit status 0 when no run fails, 1 when any
-    does, 2 when the scenario or plan cannot be read or executed (one message on stderr)."""
+    """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--record-run R]``: print the table
+    (and, with ``out_dir``, write ``out_dir/simulation_energy.png`` and the run record of run ``record_run``,
+    ``run.json``, with its report section ``simulation.md`` and viewer ``simulation.html``, all moved into place
+    together: :func:`problems.monitoring.run_record.write_run_outputs`). Exit status 0 when no run fails, 1 when
+    any does, 2 when the scenario or plan cannot be read or executed (one message on stderr)."""
     try:
         scenario, plan = read_inputs(scenario_path, plan_path)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 2
+    if isinstance(record_run, bool) or not isinstance(record_run, int) or not 0 <= record_run < max(runs, 1):
+        print(f"error: --record-run {record_run}: must be a run, 0 to {runs - 1}", file=sys.stderr)
+        return 2
+    if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        print(f"error: --out {out_dir}: exists and is not a folder", file=sys.stderr)
         return 2
     from problems.monitoring.progress import progress_bar
 
@@ -1349,7 +1375,7 @@ def main_simulate(
     try:
         with progress_bar(total=runs, desc="simulate", unit="run") as bar:
             report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run, disturbance=disturbance,
-                                   replan=replan)
+                                   replan=replan, trace_run=record_run)
     except SimulationInputError as err:
         print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2
@@ -1358,6 +1384,8 @@ def main_simulate(
         return 2
     print(format_simulation(report))
     if out_dir is not None and report.outcomes:
-        figure = energy_figure(report, Path(out_dir) / FIGURE)
-        print(f"Wrote {figure}")
+        from problems.monitoring.run_record import write_run_outputs
+
+        written = write_run_outputs(out_dir, scenario, plan, report)
+        print(f"Wrote {', '.join(str(p) for p in written)} (run {record_run})")
     return 0 if report.ok else 1

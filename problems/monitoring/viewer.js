@@ -9,6 +9,11 @@
 //            exactly from the start point of each step, as problems/monitoring/figures.py does.
 //   by_uav:  for each UAV, its sorties by t_l. energy: for each UAV and each of its sorties, the
 //            flight energy (5) since launch (t, e).
+//   run:     (a simulated run only, problems/monitoring/run_record.py) the UGV's actual samples (t, x, y,
+//            theta; linear between them; null when it is on its plan) and per sortie index the actual end of
+//            monitoring t_d, departure t_leave, the flown path F (t, x, y; linear between samples), the energy
+//            spent E (t, e; flight and monitoring draw), how it returned and whether its rendezvous was lost.
+//            The UGV and the UAVs then move as they did in the run; the planned UGV is a second marker.
 (function () {
   "use strict";
 
@@ -37,8 +42,33 @@
 
   function clamp(t, lo, hi) { return Math.min(Math.max(t, lo), hi); }
 
-  // The UGV at time t: position and velocity of the Hermite cubic through the knots, heading.
+  // Linear interpolation of the samples (t, and the columns named) at time t, clamped to their span.
+  function sampled(c, t, names) {
+    const n = c.t.length, out = {};
+    if (n === 0) { return null; }
+    t = clamp(t, c.t[0], c.t[n - 1]);
+    const k = clamp(lastAtOrBefore(c.t, t), 0, Math.max(n - 2, 0));
+    const h = n > 1 ? c.t[k + 1] - c.t[k] : 0, w = h > 0 ? (t - c.t[k]) / h : (n > 1 && t >= c.t[k + 1] ? 1 : 0);
+    for (const name of names) { out[name] = n > 1 ? c[name][k] + w * (c[name][k + 1] - c[name][k]) : c[name][0]; }
+    return out;
+  }
+
+  function runOf() { return data().run || null; }
+
+  // The UGV at time t: the simulated run's actual UGV when there is one, else its plan.
   function ugvAt(t) {
+    const r = runOf();
+    if (r === null || r.ugv === null) { return planUgvAt(t); }
+    const g = r.ugv, n = g.t.length;
+    const p = sampled(g, t, ["x", "y", "theta"]);
+    const k = clamp(lastAtOrBefore(g.t, clamp(t, g.t[0], g.t[n - 1])), 0, n - 2);
+    const h = g.t[k + 1] - g.t[k];
+    const vx = h > 0 ? (g.x[k + 1] - g.x[k]) / h : 0, vy = h > 0 ? (g.y[k + 1] - g.y[k]) / h : 0;
+    return {x: p.x, y: p.y, vx: vx, vy: vy, theta: p.theta};
+  }
+
+  // The planned UGV at time t: position and velocity of the Hermite cubic through the knots, heading.
+  function planUgvAt(t) {
     const g = data().ugv, n = g.t.length;
     t = clamp(t, g.t[0], g.t[n - 1]);
     const i = lastAtOrBefore(g.t, t);
@@ -78,9 +108,31 @@
     };
   }
 
+  // A UAV at time t in a simulated run: the phases by the run's times, the state from its flown path.
+  function uavAtRun(i, t, ugv, r) {
+    const d = data();
+    let prev = null;
+    for (const si of d.by_uav[i]) {
+      const s = d.sorties[si], a = r.sorties[String(s.index)];
+      if (a === undefined) { continue; }
+      if (t < s.t_l) { return {phase: "on_ugv", next: s, prev: prev, state: ugv}; }
+      if (t <= a.t_r) {
+        const p = sampled(a.F, t, ["x", "y"]), k = clamp(lastAtOrBefore(a.F.t, t), 0, a.F.t.length - 2);
+        const h = a.F.t[k + 1] - a.F.t[k];
+        const state = {x: p.x, y: p.y, vx: h > 0 ? (a.F.x[k + 1] - a.F.x[k]) / h : 0,
+                       vy: h > 0 ? (a.F.y[k + 1] - a.F.y[k]) / h : 0};
+        const phase = t < s.t_b ? "launch" : (t < a.t_leave ? "monitoring" : "recovery");
+        return {phase: phase, sortie: s, actual: a, state: state};
+      }
+      prev = s;
+    }
+    return {phase: "on_ugv", next: null, prev: prev, state: ugv};
+  }
+
   // A UAV at time t: its phase, the sortie it flies (or the next / previous one), and its state.
   function uavAt(i, t, ugv) {
     const d = data();
+    if (runOf() !== null) { return uavAtRun(i, t, ugv, runOf()); }
     let prev = null;
     for (const si of d.by_uav[i]) {
       const s = d.sorties[si];
@@ -93,9 +145,13 @@
     return {phase: "on_ugv", next: null, prev: prev, state: ugv};
   }
 
-  // The flight energy of UAV i since its launch, at time t within one of its sorties (else null).
+  // The flight energy of UAV i since its launch, at time t within one of its sorties (else null); in a
+  // simulated run, the energy it spent (flight and monitoring draw).
   function energyAt(i, t) {
-    for (const c of data().energy[i]) {
+    const r = runOf(), d = data();
+    const curves = r === null ? d.energy[i]
+      : d.by_uav[i].map(si => (r.sorties[String(d.sorties[si].index)] || {}).E).filter(c => c);
+    for (const c of curves) {
       const n = c.t.length;
       if (n === 0 || t < c.t[0] || t > c.t[n - 1]) { continue; }
       const k = clamp(lastAtOrBefore(c.t, t), 0, n - 2);
@@ -110,8 +166,27 @@
   function target(s) { return "target " + s.target + " (cluster " + s.cluster + ")"; }
   function inS(dt) { return dt >= 60 ? Math.floor(dt / 60) + " min " + Math.round(dt % 60) + " s" : Math.round(dt) + " s"; }
 
+  function runPhaseText(u, t) {
+    const s = u.sortie, a = u.actual;
+    switch (u.phase) {
+      case "launch":
+        return "to " + target(s) + ", on station at t_b = " + f1(s.t_b) + " s (in " + inS(s.t_b - t) + ")";
+      case "monitoring":
+        if (t < a.t_d) {
+          return target(s) + ", monitoring until " + f1(a.t_d) + " s" + (a.early ? " (stops on energy)" : "")
+            + ", leaves at " + f1(a.t_leave) + " s (planned t_e = " + f1(s.t_e) + " s)";
+        }
+        return target(s) + ", stopped monitoring at " + f1(a.t_d) + " s, on station until it leaves at "
+          + f1(a.t_leave) + " s";
+      default:
+        return "from " + target(s) + " to the UGV (" + a.mode + "), rendezvous at t_r = " + f1(a.t_r) + " s"
+          + (a.lost ? ": LOST (" + a.why + ")" : "");
+    }
+  }
+
   function phaseText(u, t) {
     const s = u.sortie;
+    if (u.actual !== undefined) { return runPhaseText(u, t); }
     switch (u.phase) {
       case "launch":
         return "to " + target(s) + ", on station at t_b = " + f1(s.t_b) + " s (in " + inS(s.t_b - t) + ")";
@@ -134,14 +209,22 @@
     }
   }
 
-  function readout(t, g, uavs, carried) {
+  function readout(t, g, uavs, carried, plan) {
     const d = data(), sel = M.uav_pick.active;
     const rows = [];
     const speed = Math.hypot(g.vx, g.vy);
     rows.push('<tr data-vehicle="UGV"><td class="who"><span class="sw" style="background:' + d.colors.ugv
       + '"></span>UGV</td><td class="x">' + f2(g.x) + '</td><td class="y">' + f2(g.y) + '</td><td class="v">'
       + f2(speed) + '</td><td class="e"></td><td class="phase">' + (speed > 0.05 ? "driving" : "stopped")
-      + (carried.length > 0 ? ", carrying UAV " + carried.join(", ") : "") + "</td></tr>");
+      + (carried.length > 0 ? ", carrying UAV " + carried.join(", ") : "")
+      + (plan !== null ? " (actual, run " + runOf().run + ")" : "") + "</td></tr>");
+    if (plan !== null) {
+      const off = Math.hypot(g.x - plan.x, g.y - plan.y);
+      rows.push('<tr data-vehicle="UGV plan"><td class="who"><span class="sw" style="background:#fff;border:1px '
+        + 'solid ' + d.colors.ugv + '"></span>plan</td><td class="x">' + f2(plan.x) + '</td><td class="y">'
+        + f2(plan.y) + '</td><td class="v">' + f2(Math.hypot(plan.vx, plan.vy)) + '</td><td class="e"></td>'
+        + '<td class="phase">the UGV\'s plan; actual ' + f1(off) + " m from it</td></tr>");
+    }
     uavs.forEach(function (u, i) {
       const e = energyAt(i, t);
       rows.push('<tr data-vehicle="UAV ' + i + '" data-phase="' + u.phase + '"' + (i === sel ? ' class="sel"' : "")
@@ -183,7 +266,11 @@
       cols.alpha.push(carried ? 0.6 : 1.0);
     });
     M.uav_src.data = cols;
-    M.readout.text = readout(t, g, uavs, carried);
+    const r = runOf(), plan = r !== null && r.ugv !== null ? planUgvAt(t) : null;
+    if (plan !== null) {
+      M.ugv_plan_src.data = {x: [plan.x], y: [plan.y], angle: [plan.theta - Math.PI / 2]};
+    }
+    M.readout.text = readout(t, g, uavs, carried, plan);
     for (const c of M.cursors) { c.location = t; }
     if (M.follow.active.length > 0) {
       for (const [r, c] of [[M.x_range, g.x], [M.y_range, g.y]]) {
@@ -192,7 +279,7 @@
         r.setv({start: c - w / 2, end: c + w / 2});
       }
     }
-    current = {t: t, ugv: g, uavs: uavs};
+    current = {t: t, ugv: g, uavs: uavs, plan: plan};
   }
 
   function speed() { return parseFloat(M.speed.value); }
@@ -260,6 +347,7 @@
     state: function () { return current; },
     playing: function () { return playing; },
     ugvAt: ugvAt,
+    planUgvAt: planUgvAt,
     uavAt: function (i, t) { return uavAt(i, t, ugvAt(t)); },
   };
 })();

@@ -56,6 +56,7 @@ from problems.monitoring.figures import (
 )
 from problems.monitoring.outputs import write_atomically
 from problems.monitoring.plan_reader import Leg
+from problems.monitoring.run_record import FORMAT
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.timeline import Timeline
 from problems.monitoring.violation_places import Place, locate
@@ -205,6 +206,23 @@ def page_data(timeline: Timeline) -> dict[str, Any]:
     }
 
 
+def run_page_data(run: Mapping[str, Any]) -> dict[str, Any]:
+    """What the page's script needs of a run record (``ptr-mission-run/1``, :mod:`problems.monitoring.run_record`):
+    the actual UGV samples (None: on its plan), and per sortie of the plan (by its index) the actual times, how
+    it returned, whether its rendezvous was lost and why, its flown path and its energy (flight and draw)."""
+    r = run["run"]
+    sorties = {}
+    for s in r["sorties"]:
+        sorties[str(s["sortie"])] = {
+            "t_d": s["t_depart"], "t_leave": s["t_leave"], "t_r": s["t_r"], "mode": s["mode"], "lost": s["lost"],
+            "why": s.get("lost_because"), "early": s.get("left_on_energy", False), "F": s["flight"],
+            "E": s["energy_trace"],
+        }
+    u = r["ugv"]
+    return {"run": r["run"], "t_end": r["t_end"], "sorties": sorties,
+            "ugv": None if u is None else {k: u[k] for k in ("t", "x", "y", "theta")}}
+
+
 def _energy_title(timeline: Timeline, uav: int) -> str:
     n = len(timeline.sorties_of(uav))
     e_max = timeline.scenario.uav.energy_max
@@ -233,7 +251,7 @@ def _mmss(seconds: float) -> str:
 
 
 def _header(scenario: Scenario, plan: Mapping[str, Any], timeline: Timeline, report: Any | None,
-            places: Sequence[Place | None]) -> str:
+            places: Sequence[Place | None], run: Mapping[str, Any] | None = None) -> str:
     status = str(plan.get("status", "?"))
     duration = timeline.T_f - timeline.T0
     n_uav = len({s.uav for s in timeline.sorties})
@@ -261,7 +279,36 @@ def _header(scenario: Scenario, plan: Mapping[str, Any], timeline: Timeline, rep
                    f"<b>Independent check FAILED</b>: {len(report.violations)} violations, {on_map} of them marked "
                    f"&#10006; on the map (a click moves the time there)</summary><ul>{''.join(items)}{skipped}</ul>"
                    f"</details></div>")
-    return f"<div class='ptr-head'>{head}{verdict}</div>"
+    return f"<div class='ptr-head'>{head}{verdict}{_run_header(run) if run is not None else ''}</div>"
+
+
+def _run_header(run: Mapping[str, Any]) -> str:
+    """The simulated run's lines: which run, the disturbance and re-planning, the rendezvous lost and why, the
+    re-plans."""
+    sim, r = run["simulation"], run["run"]
+    lost = [s for s in r["sorties"] if s["lost"]]
+    rp = r["replans"]
+    solves = [x for x in rp if not x.get("given_up")]
+    parts = [f"<b>Simulated run {r['run']}</b> of {sim['runs']} (seed {sim['seed']}; <code>ptr-mission simulate"
+             f"</code>, <code>{html.escape(FORMAT)}</code>): "
+             + html.escape(sim.get("disturbance_text") or "UGV undisturbed, on its plan") + "; "
+             + html.escape(sim.get("replan_text") or "no re-planning") + "."]
+    why = ", ".join(f"target {s['target']} (UAV {s['uav']}): {html.escape(s['lost_because'] or '')}" for s in lost)
+    parts.append(f"Rendezvous lost in this run: <b>{len(lost)}</b> of {len(r['sorties'])}"
+                 + (f" ({why}; crosses on the map)" if lost else "")
+                 + f". Over all {sim['runs']} runs: {run['summary']['lost']} of {run['summary']['sorties']}.")
+    if sim.get("replan") is not None:
+        parts.append(f"Re-plans in this run: {len(solves)} ({sum(x['adopted'] for x in solves)} adopted, "
+                     f"{sum(x['fallback'] for x in solves)} fell back to the law (27)), "
+                     f"{sum(bool(x.get('given_up')) for x in rp)} sorties given up over E_max; "
+                     "marked on the map and the phases panel (hover: time, why, solve time, status).")
+    u = r["ugv"]
+    if u is not None:
+        arrival = "never arrived" if u["arrival"] is None else f"arrived at {u['arrival']:.1f} s"
+        parts.append(f"UGV (dashed: its actual path): {arrival}, {len(u['stops'])} stops, largest lateness "
+                     f"{u['lateness']:.1f} s, largest distance from its path {u['deviation']:.2f} m.")
+    cls = "ptr-fail" if lost else "ptr-ok"
+    return f"<div class='ptr-verdict {cls}' data-run='{r['run']}'>" + "<br>".join(parts) + "</div>"
 
 
 def _violation_source(report: Any | None, places: Sequence[Place | None]) -> dict[str, list]:
@@ -280,9 +327,131 @@ def _violation_source(report: Any | None, places: Sequence[Place | None]) -> dic
     return cols
 
 
+REPLAN_COLORS = {"adopted": "#2ca02c", "fallback": "#ff7f0e", "kept": "#7f7f7f", "given up": "#000000"}
+
+
+def _replan_kind(x: Mapping[str, Any]) -> str:
+    if x.get("given_up"):
+        return "given up"
+    return "adopted" if x["adopted"] else "fallback" if x["fallback"] else "kept"
+
+
+def _replan_columns(run: Mapping[str, Any], scenario: Scenario) -> dict[str, list]:
+    """One row per re-plan of the run: where the UAV was (on station at its target), when, why, how long, what
+    came of it."""
+    cols: dict[str, list] = {k: [] for k in ("x", "y", "t", "uav", "target", "reason", "solve", "status", "kind",
+                                             "color", "gx", "gy")}
+    for x in run["run"]["replans"]:
+        p = scenario.targets[x["target"]]
+        kind = _replan_kind(x)
+        cols["x"].append(float(p[0]))
+        cols["y"].append(float(p[1]))
+        cols["t"].append(x["t"])
+        cols["uav"].append(x["uav"])
+        cols["target"].append(x["target"])
+        cols["reason"].append(x["reason"])
+        cols["solve"].append(x["solve_s"] if x["solve_s"] is not None else np.nan)
+        cols["status"].append(x["status"])
+        cols["kind"].append(kind)
+        cols["color"].append(REPLAN_COLORS[kind])
+        goal = x.get("goal") or [None, None]
+        cols["gx"].append(np.nan if goal[0] is None else goal[0])
+        cols["gy"].append(np.nan if goal[1] is None else goal[1])
+    return cols
+
+
+def _lost_columns(run: Mapping[str, Any]) -> dict[str, list]:
+    """One row per rendezvous lost in the run: at the UGV's actual position at t_r, why (position or energy)."""
+    cols: dict[str, list] = {k: [] for k in ("x", "y", "t", "uav", "target", "why", "message")}
+    for s in run["run"]["sorties"]:
+        if not s["lost"]:
+            continue
+        p = s["p_g"] or [np.nan, np.nan]
+        cols["x"].append(p[0])
+        cols["y"].append(p[1])
+        cols["t"].append(s["t_r"])
+        cols["uav"].append(s["uav"])
+        cols["target"].append(s["target"])
+        cols["why"].append(s["lost_because"] or "")
+        cols["message"].append("; ".join(f["message"] for f in s["failures"] if f["item"] in ("recovery", "energy")))
+    return cols
+
+
+def _run_layers(fmap: Any, run: Mapping[str, Any], scenario: Scenario) -> list[tuple[str, list]]:
+    """The map's layers of a simulated run: the UGV's actual path, the UAVs' flown paths, the re-plans and the
+    rendezvous lost."""
+    from bokeh.models import ColumnDataSource, HoverTool, TapTool
+
+    items: list[tuple[str, list]] = []
+    r = run["run"]
+    k = r["run"]
+    if r["ugv"] is not None:
+        line = fmap.line(_a(np.array(r["ugv"]["x"], float), 2), _a(np.array(r["ugv"]["y"], float), 2),
+                         line_color="#7a3d00", line_width=2.0, line_dash="dashed", name="ugv_actual")
+        items.append((f"UGV path, actual (run {k})", [line]))
+    xs = [s["flight"]["x"] for s in r["sorties"] if s["flight"]]
+    ys = [s["flight"]["y"] for s in r["sorties"] if s["flight"]]
+    if xs:
+        flights = fmap.multi_line(xs, ys, line_color="#5a1f7a", line_alpha=0.7, line_width=1.2, name="uav_actual")
+        items.append((f"UAV flights, actual (run {k})", [flights]))
+    src = ColumnDataSource(_replan_columns(run, scenario), name="replans")
+    if src.data["t"]:
+        marks = fmap.scatter("x", "y", source=src, marker="diamond", size=11, fill_color="color", line_color="black",
+                             fill_alpha=0.8)
+        goals = fmap.scatter("gx", "gy", source=src, marker="circle_cross", size=9, fill_color=None,
+                             line_color="color")
+        fmap.add_tools(HoverTool(renderers=[marks, goals], tooltips=[
+            ("re-plan", "UAV @uav, target @target, t = @t{0.0} s (@reason)"),
+            ("solve", "@solve{0.000} s"), ("status", "@status"), ("outcome", "@kind")]))
+        fmap.add_tools(TapTool(renderers=[marks]))
+        items.append(("re-plans at the target (colour: adopted, law (27), kept, given up; click: its time)", [marks]))
+        items.append(("re-plans' forecast of the UGV at t_r", [goals]))
+    lost = ColumnDataSource(_lost_columns(run), name="lost")
+    if lost.data["t"]:
+        crosses = fmap.scatter("x", "y", source=lost, marker="x", size=20, line_color=VIOLATION_COLOR, line_width=3)
+        fmap.add_tools(HoverTool(renderers=[crosses], tooltips=[
+            ("rendezvous lost", "target @target (UAV @uav) at t_r = @t{0.0} s"), ("why", "@why"),
+            ("", "@message")]))
+        fmap.add_tools(TapTool(renderers=[crosses]))
+        items.append(("rendezvous lost (at the UGV at t_r; click: its time)", [crosses]))
+    from bokeh.models import CustomJS
+
+    for source in (src, lost):
+        source.selected.js_on_change("indices", CustomJS(args=dict(src=source), code="""
+            const i = src.selected.indices;
+            if (i.length > 0) { window.ptrViewer.jumpTo(src.data.t[i[0]]); src.selected.indices = []; }"""))
+    return items
+
+
+def _run_phase_marks(fph: Any, run: Mapping[str, Any]) -> None:
+    """The re-plans (diamonds) and the rendezvous lost (crosses) on the phases panel, at their times."""
+    from bokeh.models import ColumnDataSource, HoverTool
+
+    rp = run["run"]["replans"]
+    if rp:
+        cols = {"t": [x["t"] for x in rp], "uav": [x["uav"] + 0.25 for x in rp], "who": [x["uav"] for x in rp],
+                "reason": [x["reason"] for x in rp], "status": [x["status"] for x in rp],
+                "solve": [np.nan if x["solve_s"] is None else x["solve_s"] for x in rp],
+                "color": [REPLAN_COLORS[_replan_kind(x)] for x in rp]}
+        marks = fph.scatter("t", "uav", source=ColumnDataSource(cols, name="replans_panel"), marker="diamond",
+                            size=8, fill_color="color", line_color="black")
+        fph.add_tools(HoverTool(renderers=[marks], tooltips=[("re-plan", "UAV @who, t = @t{0.0} s (@reason)"),
+                                                            ("solve", "@solve{0.000} s"), ("status", "@status")]))
+    lost = [s for s in run["run"]["sorties"] if s["lost"]]
+    if lost:
+        cols = {"t": [s["t_r"] for s in lost], "uav": [float(s["uav"]) for s in lost],
+                "why": [s["lost_because"] or "" for s in lost], "target": [s["target"] for s in lost]}
+        crosses = fph.scatter("t", "uav", source=ColumnDataSource(cols), marker="x", size=14,
+                              line_color=VIOLATION_COLOR, line_width=3)
+        fph.add_tools(HoverTool(renderers=[crosses], tooltips=[("lost", "target @target at t_r = @t{0.0} s"),
+                                                              ("why", "@why")]))
+
+
 def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | None = None,
-                   timeline: Timeline | None = None) -> tuple[Any, dict[str, Any]]:
-    """The Bokeh document of the page and the data of its script."""
+                   timeline: Timeline | None = None,
+                   run: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    """The Bokeh document of the page and the data of its script; with ``run`` (a checked run record,
+    :func:`problems.monitoring.run_record.check_run_record`), the simulated run over the plan."""
     from bokeh.document import Document
     from bokeh.events import DocumentReady, Tap
     from bokeh.layouts import column, row
@@ -309,6 +478,10 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     timeline = timeline if timeline is not None else Timeline(scenario, plan)
     data = page_data(timeline)
     T0, T_f = timeline.T0, timeline.T_f
+    if run is not None:
+        data["run"] = run_page_data(run)
+        T_f = max(T_f, float(run["run"]["t_end"]))
+        data["T_f"] = T_f
     places = [locate(v, scenario, timeline) for v in report.violations] if report is not None else []
 
     # --- the map
@@ -408,6 +581,8 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     se = np.array([scenario.ugv_start[:2], scenario.ugv_final[:2]], float)
     r = fmap.scatter(se[:, 0], se[:, 1], marker="square", size=10, color="black")
     items.append(("UGV start / final", [r]))
+    if run is not None:
+        items += _run_layers(fmap, run, scenario)
 
     vsrc = ColumnDataSource(_violation_source(report, places), name="violations")
     if report is not None and not report.ok:
@@ -422,6 +597,11 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
                                name="ugv_marker")
     r_ugv = fmap.scatter("x", "y", angle="angle", source=ugv_src, marker="triangle", size=20, fill_color=UGV_COLOR,
                          line_color="black", line_width=1.5)
+    ugv_plan_src = ColumnDataSource({"x": [], "y": [], "angle": []}, name="ugv_plan_marker")
+    if run is not None and run["run"]["ugv"] is not None:  # where the plan has the UGV now
+        r_plan = fmap.scatter("x", "y", angle="angle", source=ugv_plan_src, marker="triangle", size=16,
+                              fill_color="white", fill_alpha=0.6, line_color=UGV_COLOR, line_width=2)
+        items.append(("UGV now, planned", [r_plan]))
     fmap.text("x", "y", text="carried", source=ugv_src, x_offset=12, y_offset=-8, text_font_size="9pt",
               text_color="#555")
     uav_src = ColumnDataSource({k: [] for k in ("x", "y", "color", "size", "width", "label", "phase", "uav", "alpha")},
@@ -460,6 +640,8 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     r_q = fph.quad(left="left", right="right", bottom="bottom", top="top", fill_color="color", line_color=None,
                    source=ColumnDataSource(qcols))
     fph.add_tools(HoverTool(renderers=[r_q], tooltips=[("UAV", "@uav, target @target"), ("", "@phase")]))
+    if run is not None:
+        _run_phase_marks(fph, run)
     fph.yaxis.ticker = FixedTicker(ticks=list(range(n_uav)))
     fph.yaxis.major_label_overrides = {i: f"UAV {i}" for i in range(n_uav)}
     fph.ygrid.grid_line_color = None
@@ -470,6 +652,12 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     fsp.line(_a(tv, 2), _a(vv, 3), line_color="#1f77b4", line_width=1.5)
     fsp.scatter(u.t_nodes, u.x_nodes[:, 3], size=5, fill_color="white", line_color="#1f77b4")
     fsp.add_layout(Span(location=scenario.ugv_v_max, dimension="width", line_color="#d62728", line_dash="dashed"))
+    if run is not None and run["run"]["ugv"] is not None:
+        ua = run["run"]["ugv"]
+        fsp.line(_a(np.array(ua["t"], float), 2), _a(np.array(ua["v"], float), 3), line_color="#7a3d00",
+                 line_width=1.2, line_dash="dashed", legend_label=f"actual, run {run['run']['run']}")
+        fsp.legend.location = "top_left"
+        fsp.legend.label_text_font_size = "8pt"
     for w in timeline.windows:
         fsp.add_layout(BoxAnnotation(left=w.t1, right=w.t2, fill_color="#888", fill_alpha=0.15))
     fsp.y_range = Range1d(-0.5, 1.15 * max(scenario.ugv_v_max, float(np.nanmax(vv))))
@@ -497,6 +685,12 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
                                      y0=[e_max - s.gamma - reserve for s in mine],
                                      y1=[e_max - s.gamma - reserve for s in mine],
                                      line_color="#555", line_dash="dotted", line_width=1.5))
+        if run is not None:
+            traces = [x["energy_trace"] for x in run["run"]["sorties"] if x["uav"] == i and x["energy_trace"]]
+            t_a = [v for tr in traces for v in [*tr["t"], None]]
+            e_a = [v for tr in traces for v in [*tr["e"], None]]
+            group.append(fen.line(_a(np.array(t_a, float), 2), _a(np.array(e_a, float), 1), line_color="#d62728",
+                                  line_width=1.5, line_dash="dashed", name=f"energy_actual_{i}"))
         for r in group:
             r.visible = i == 0
         energy_groups.append(group)
@@ -505,7 +699,9 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
         *([LegendItem(label="available for monitoring (its draw is not in the plan)",
                       renderers=[energy_groups[0][1]]),
            LegendItem(label="E_max - gamma_e", renderers=[energy_groups[0][2]]),
-           LegendItem(label="launch budget", renderers=[energy_groups[0][3]])] if len(energy_groups[0]) > 1 else []),
+           LegendItem(label="launch budget", renderers=[energy_groups[0][3]])] if len(energy_groups[0]) > 2 else []),
+        *([LegendItem(label=f"run {run['run']['run']}: spent, flight and monitoring draw",
+                      renderers=[energy_groups[0][-1]])] if run is not None else []),
     ], location="top_left", orientation="horizontal", label_text_font_size="8pt", background_fill_alpha=0.7,
         padding=2, spacing=6))
     for f in (fph, fsp, fen):
@@ -528,14 +724,15 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     uav_pick = RadioButtonGroup(labels=[f"UAV {i}" for i in range(n_uav)], active=0, name="uav_pick")
     follow = CheckboxGroup(labels=["follow the UGV"], active=[], name="follow")
     readout = Div(text="", width=SIDE_WIDTH, name="readout", stylesheets=[_CSS])
-    head = Div(text=_header(scenario, plan, timeline, report, places), width=MAP_WIDTH + SIDE_WIDTH, name="header",
+    head = Div(text=_header(scenario, plan, timeline, report, places, run), width=MAP_WIDTH + SIDE_WIDTH, name="header",
                stylesheets=[_CSS])
     help_div = Div(text=(f"<div class='ptr-head'>Default speed {data['speed']}\u00d7: the whole mission plays in "
                          f"{(T_f - T0) / data['speed']:.0f} s. Space: play/pause; arrows: step. Energy of the "
                          "selected UAV below.</div>"), width=SIDE_WIDTH - 20, stylesheets=[_CSS])
 
     models = dict(slider=slider, play=play, speed=speed, uav_pick=uav_pick, follow=follow, readout=readout,
-                  ugv_src=ugv_src, uav_src=uav_src, cursors=cursors, energy_groups=energy_groups, energy_fig=fen,
+                  ugv_src=ugv_src, ugv_plan_src=ugv_plan_src, uav_src=uav_src, cursors=cursors,
+                  energy_groups=energy_groups, energy_fig=fen,
                   x_range=fmap.x_range, y_range=fmap.y_range)
     slider.js_on_change("value", CustomJS(args=dict(slider=slider),
                                           code="window.ptrViewer.setTime(slider.value);"))
@@ -564,7 +761,7 @@ def build_document(scenario: Scenario, plan: Mapping[str, Any], report: Any | No
     doc.add_root(layout)
     doc.title = f"{plan.get('scenario', scenario.name)}: mission viewer"
     doc.js_on_event(DocumentReady, CustomJS(args=models, code="""
-        window.ptrViewer.bind({slider, play, speed, uav_pick, follow, readout, ugv_src, uav_src, cursors,
+        window.ptrViewer.bind({slider, play, speed, uav_pick, follow, readout, ugv_src, ugv_plan_src, uav_src, cursors,
                                energy_groups, energy_fig, x_range, y_range});
         window.ptrViewer.setTime(slider.value);
         document.body.setAttribute("data-ptr-ready", "1");"""))
@@ -585,12 +782,13 @@ def _script_safe(text: str) -> str:
 
 
 def render_html(scenario: Scenario, plan: Mapping[str, Any], report: Any | None = None,
-                timeline: Timeline | None = None) -> str:
-    """The viewer page of ``plan`` (with the check's ``report``, if given) as one self-contained HTML text."""
+                timeline: Timeline | None = None, run: Mapping[str, Any] | None = None) -> str:
+    """The viewer page of ``plan`` (with the check's ``report``, if given; with a simulated ``run``, a checked
+    run record, over it) as one self-contained HTML text."""
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
 
-    doc, data = build_document(scenario, plan, report, timeline)
+    doc, data = build_document(scenario, plan, report, timeline, run)
     engine = resources.files("problems.monitoring").joinpath("viewer.js").read_text()
     return file_html(doc, resources=INLINE, title=doc.title, template=_TEMPLATE, template_variables={
         "mission_data": _script_safe(json.dumps(data, separators=(",", ":"))),
@@ -598,9 +796,10 @@ def render_html(scenario: Scenario, plan: Mapping[str, Any], report: Any | None 
     })
 
 
-def write_viewer(path: str | Path, scenario: Scenario, plan: Mapping[str, Any], report: Any | None = None) -> Path:
-    """Write the viewer page to ``path`` atomically; return the path."""
-    write_atomically(path, render_html(scenario, plan, report))
+def write_viewer(path: str | Path, scenario: Scenario, plan: Mapping[str, Any], report: Any | None = None,
+                 run: Mapping[str, Any] | None = None) -> Path:
+    """Write the viewer page to ``path`` atomically (with a simulated ``run``, :func:`render_html`); return it."""
+    write_atomically(path, render_html(scenario, plan, report, run=run))
     return Path(path)
 
 
@@ -640,8 +839,12 @@ def _default_scenario(plan_path: Path) -> Path:
     return found
 
 
-def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, out: str | Path | None = None) -> int:
-    """``ptr-mission view PLAN [--scenario SCENARIO] [--out FILE]``: write the viewer page.
+def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, out: str | Path | None = None,
+              run_path: str | Path | None = None) -> int:
+    """``ptr-mission view PLAN [--scenario SCENARIO] [--out FILE] [--run RUN_JSON]``: write the viewer page.
+
+    With ``run_path`` (a run record of this plan, ``ptr-mission-run/1``) the page shows the simulated run over
+    the plan, and goes by default to ``simulation.html`` beside the record.
 
     Without ``--scenario``: ``scenario.toml`` beside the plan if there is one, else the shipped scenario
     of the plan's ``scenario`` name. Exit 0 written (whatever the check says: the page shows it), 2 when
@@ -658,17 +861,27 @@ def main_view(plan_path: str | Path, scenario_path: str | Path | None = None, ou
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    run = None
+    if run_path is not None:
+        from problems.monitoring.run_record import RunRecordError, read_run_record
+
+        try:
+            run = read_run_record(run_path, plan)
+        except RunRecordError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     report = check_plan(scenario, plan)
     bad = report.malformed
     if bad:
         more = f" (and {len(bad) - 1} more format problems)" if len(bad) > 1 else ""
         print(f"error: {plan_path}: {bad[0].where}: {bad[0].message}{more}; cannot show it", file=sys.stderr)
         return 2
-    target = Path(out) if out is not None else plan_path.parent / FILENAME
+    name = FILENAME if run is None else "simulation.html"
+    target = Path(out) if out is not None else (plan_path.parent if run_path is None else Path(run_path).parent) / name
     if target.is_dir():
-        target = target / FILENAME
+        target = target / name
     try:
-        write_viewer(target, scenario, plan, report)
+        write_viewer(target, scenario, plan, report, run=run)
     except (ValueError, KeyError, IndexError, TypeError) as err:
         print(f"error: {plan_path}: cannot show the plan: {err!r}", file=sys.stderr)
         return 2
