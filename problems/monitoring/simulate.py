@@ -549,7 +549,9 @@ def format_replans(report: SimulationReport) -> list[str]:
     gave_up = (f"; {n['given_up']} sorties given up, already over E_max (not re-planned again)" if n["given_up"]
                else "")
     if not n["count"]:
-        return [*lines, "Re-plans: none (the forecast never moved beyond the triggers)" + gave_up]
+        why = "every triggered sortie was already over E_max" if n["given_up"] else \
+            "the forecast never moved beyond the triggers"
+        return [*lines, f"Re-plans: none ({why})" + gave_up]
     reasons = ", ".join(f"{k} {v}" for k, v in n["reasons"].items())
     lines.append(f"Re-plans: {n['count']} ({n['count'] / report.runs:.1f} per run; {reasons}): {n['adopted']} adopted, "
                  f"{n['fallback']} fell back to the law (27), {n['count'] - n['adopted'] - n['fallback']} kept the "

@@ -277,3 +277,27 @@ def test_a_replan_not_adopted_falls_back_to_the_law_when_T_rec_is_left(scenario:
     assert any(not r.fallback for r in records)  # and a later one, with less than T_rec left, kept its recovery
     kept = {r.sortie for r in records if not r.fallback} - {r.sortie for r in fell_back}
     assert all(by_sortie[i].mode is ReturnMode.HOVER for i in kept)
+
+
+# --------------------------------------------------------------------------------------------------- giving up
+
+
+def test_a_sortie_already_over_E_max_is_given_up_once(scenario: Scenario, plan: dict) -> None:
+    """A stop from 100 s to 620 s: the UGV is ~400 m behind its plan when the UAVs launch (300 s, 350 s), so
+    each launch alone spends more than E_max. No recovery can then end within E_max (every one spends E >= 0):
+    at its first triggered decision the sortie is logged once as given up, with the energy, and never
+    re-planned again; the rendezvous is lost on energy exactly as with the fixed plan."""
+    late = Disturbance(stops=((100.0, 520.0),))
+    fixed = simulate_plan(scenario, plan, runs=1, seed=0, model=LOW, disturbance=late)
+    report = simulate_plan(scenario, plan, runs=1, seed=0, model=LOW, disturbance=late, replan=ReplanSettings())
+    E_max = scenario.uav.energy_max
+    assert all(o.energy_launch > E_max for o in report.outcomes)
+    for o in report.outcomes:
+        mine = [r for r in report.replans if r.sortie == o.sortie]
+        assert len(mine) == 1 and mine[0].given_up and not mine[0].adopted and mine[0].solve_s == 0.0, mine
+        assert f"> E_max = {E_max:g}" in mine[0].status and mine[0].iterations == 0
+        assert o.replans == 0 and o.replanned is None
+    assert report.lost() == fixed.lost() == 2
+    assert {f.item for f in report.failures if f.item in ("recovery", "energy")} == {"energy"}
+    text = format_simulation(report)
+    assert "2 sorties given up, already over E_max" in text and "Re-plans: none" in text
