@@ -49,6 +49,10 @@ def law(scenario: Scenario) -> RecoveryLaw:
 
 @pytest.fixture(scope="module")
 def plan(scenario: Scenario, law: RecoveryLaw) -> dict:
+    return optimized_plan(scenario, law)
+
+
+def optimized_plan(scenario: Scenario, law: RecoveryLaw) -> dict:
     """test_check's plan with each recovery optimized (28) as the planner does (departure t~_e ~ 750 s)."""
     plan = build_plan(law, scenario)
     planner = recovery_planner(scenario, law)

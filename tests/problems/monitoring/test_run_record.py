@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from problems.monitoring.cli import main
+from problems.monitoring.reachable import recovery_law
 from problems.monitoring.replan import ReplanSettings
 from problems.monitoring.report import render_run
 from problems.monitoring.run_record import (
@@ -30,27 +31,38 @@ from problems.monitoring.run_record import (
     run_record,
     write_run_record,
 )
+from problems.monitoring.scenario import Scenario, parse_scenario
 from problems.monitoring.simulate import FIGURE, Failure, SimulationReport, simulate_plan
 from tests.problems.monitoring.test_check import SCENARIO, to_toml
-from tests.problems.monitoring.test_replan import LOW, STOP, law, plan, scenario  # noqa: F401 (fixtures)
+from tests.problems.monitoring.test_replan import LOW, STOP, optimized_plan
 
 
 @pytest.fixture(scope="module")
-def runs(scenario, plan) -> tuple[SimulationReport, SimulationReport]:  # noqa: F811
+def scenario() -> Scenario:
+    return parse_scenario(copy.deepcopy(SCENARIO))
+
+
+@pytest.fixture(scope="module")
+def plan(scenario: Scenario) -> dict:
+    return optimized_plan(scenario, recovery_law(scenario.uav))
+
+
+@pytest.fixture(scope="module")
+def runs(scenario, plan) -> tuple[SimulationReport, SimulationReport]:
     fixed = simulate_plan(scenario, plan, runs=2, seed=0, model=LOW, disturbance=STOP)
     replanned = simulate_plan(scenario, plan, runs=1, seed=0, model=LOW, disturbance=STOP, replan=ReplanSettings())
     return fixed, replanned
 
 
 @pytest.fixture()
-def files(tmp_path, plan):  # noqa: F811
+def files(tmp_path, plan):
     scenario_file, plan_file = tmp_path / "s.toml", tmp_path / "plan.json"
     scenario_file.write_text(to_toml(SCENARIO))
     plan_file.write_text(json.dumps(plan))
     return scenario_file, plan_file
 
 
-def test_the_record_of_a_replanned_run_is_the_simulation(runs, plan, tmp_path) -> None:  # noqa: F811
+def test_the_record_of_a_replanned_run_is_the_simulation(runs, plan, tmp_path) -> None:
     _fixed, report = runs
     record = check_run_record(run_record(report, plan), plan)
     assert record["format"] == FORMAT and record["run"]["run"] == 0
@@ -82,7 +94,7 @@ def test_the_record_of_a_replanned_run_is_the_simulation(runs, plan, tmp_path) -
     assert "NaN" not in path.read_text()
 
 
-def test_the_record_says_which_rendezvous_were_lost_and_why(runs, plan) -> None:  # noqa: F811
+def test_the_record_says_which_rendezvous_were_lost_and_why(runs, plan) -> None:
     fixed, _ = runs
     record = run_record(fixed, plan)
     assert record["summary"]["lost"] == fixed.lost() == 4
@@ -98,7 +110,7 @@ def test_the_record_says_which_rendezvous_were_lost_and_why(runs, plan) -> None:
     assert lost_because([Failure(0, 1, 1, "envelope", "x")]) is None
 
 
-def test_the_report_section_lists_the_replans(runs, plan) -> None:  # noqa: F811
+def test_the_report_section_lists_the_replans(runs, plan) -> None:
     _, report = runs
     text = render_run(run_record(report, plan))
     assert "## Simulated run 0 of 1 (seed 0)" in text and "### Re-plans of run 0" in text
@@ -115,7 +127,7 @@ def test_the_report_section_lists_the_replans(runs, plan) -> None:  # noqa: F811
     (lambda r: r["run"]["replans"][0].update(adopted="yes"), r"run\.replans\[0\]\.adopted: must be bool"),
     (lambda r: r["plan"].update(sha256="0" * 64), r"plan\.sha256: the record is of another plan"),
 ])
-def test_a_bad_record_is_refused_naming_its_key(runs, plan, edit, needle) -> None:  # noqa: F811
+def test_a_bad_record_is_refused_naming_its_key(runs, plan, edit, needle) -> None:
     record = copy.deepcopy(run_record(runs[1], plan))
     edit(record)
     with pytest.raises(RunRecordError, match=needle):

@@ -272,3 +272,80 @@ def test_sweep_index_sorts_by_a_column_and_links_the_viewers(browser, tmp_path: 
     assert opened.console_errors == []
     assert opened.other_requests == [(tmp_path / "v2.html").resolve().as_uri()]
     page.close()
+
+
+# --------------------------------------------------------------------------------------------------- a simulated run
+
+
+@pytest.fixture(scope="module")
+def run_pages(tmp_path_factory):
+    """The viewer over two simulated runs of test_replan's plan with its forced stop (400-700 s): the fixed plan
+    (both rendezvous lost) and the re-planned run (both saved); the scenario, the plan and the pages."""
+    from problems.monitoring.reachable import recovery_law
+    from problems.monitoring.replan import ReplanSettings
+    from problems.monitoring.run_record import check_run_record, run_record
+    from problems.monitoring.scenario import parse_scenario
+    from problems.monitoring.simulate import simulate_plan
+    from problems.monitoring.viewer import write_viewer
+    from tests.problems.monitoring.test_check import SCENARIO
+    from tests.problems.monitoring.test_replan import LOW, STOP, optimized_plan
+
+    scenario = parse_scenario(copy.deepcopy(SCENARIO))
+    plan = optimized_plan(scenario, recovery_law(scenario.uav))
+    out = tmp_path_factory.mktemp("run_pages")
+    pages = {}
+    for name, replan in (("fixed", None), ("replanned", ReplanSettings())):
+        report = simulate_plan(scenario, plan, runs=1, seed=0, model=LOW, disturbance=STOP, replan=replan)
+        record = check_run_record(run_record(report, plan), plan)
+        pages[name] = (write_viewer(out / f"{name}.html", scenario, plan, None, run=record), record)
+    return scenario, plan, pages
+
+
+def test_a_simulated_run_moves_the_vehicles_as_they_went_and_marks_replans_and_losses(browser, run_pages) -> None:
+    scenario, plan, pages = run_pages
+    timeline = Timeline(scenario, plan)
+    path, record = pages["replanned"]
+    opened = open_file(browser, path)
+    page = opened.page
+    u = record["run"]["ugv"]
+    by_uav = {s["uav"]: s for s in record["run"]["sorties"]}
+    for t in (420.0, 690.0, 820.0, 890.0):
+        _set_slider(page, t)
+        shown = _shown(page)
+        rows = shown["rows"]
+        assert set(rows) == {"UGV", "UGV plan", "UAV 0", "UAV 1"}
+        actual = (np.interp(t, u["t"], u["x"]), np.interp(t, u["t"], u["y"]))
+        assert np.hypot(rows["UGV"][0] - actual[0], rows["UGV"][1] - actual[1]) <= POSITION_TOL, (t, rows["UGV"])
+        g = timeline.ugv_state(t)
+        assert np.hypot(rows["UGV plan"][0] - g[0], rows["UGV plan"][1] - g[1]) <= POSITION_TOL
+        for i, s in by_uav.items():
+            f = s["flight"]
+            x, y, phase = rows[f"UAV {i}"]
+            assert np.hypot(x - np.interp(t, f["t"], f["x"]), y - np.interp(t, f["t"], f["y"])) <= POSITION_TOL
+            expected = "launch" if t < s["t_b"] else "monitoring" if t < s["t_leave"] else "recovery"
+            assert phase == expected, (t, i, phase, s["t_leave"])
+    # At 820 s the stopped UGV is ~370 m behind its plan (the UAVs already fly their re-planned recoveries).
+    _set_slider(page, 820.0)
+    rows = _shown(page)["rows"]
+    assert rows["UGV plan"][0] - rows["UGV"][0] == pytest.approx(2 * 300 - 4 * 0 + (820 - 700) * -2, abs=15.0)
+    n = page.evaluate("() => Bokeh.documents[0].get_model_by_name('replans').data.t.length")
+    assert n == len(record["run"]["replans"]) > 0
+    header = page.locator("[data-run]").first.inner_text()
+    assert "Simulated run 0" in header and "Rendezvous lost in this run: 0 of 2" in header
+    assert opened.console_errors == [] and opened.other_requests == []
+    page.close()
+
+    path, record = pages["fixed"]
+    opened = open_file(browser, path)
+    page = opened.page
+    lost = page.evaluate("() => Bokeh.documents[0].get_model_by_name('lost').data")
+    assert len(lost["t"]) == 2 and set(lost["why"]) == {"position"}
+    for k, s in enumerate(s for s in record["run"]["sorties"] if s["lost"]):  # the crosses at the UGV at t_r
+        assert [lost["x"][k], lost["y"][k]] == pytest.approx(s["p_g"], abs=1e-6)
+    assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('replans')") is None
+    _set_slider(page, 880.0)
+    text = page.locator("tr[data-vehicle='UAV 0'] td.phase").inner_text()
+    assert "LOST (position)" in text
+    assert "Rendezvous lost in this run: 2 of 2" in page.locator("[data-run]").first.inner_text()
+    assert opened.console_errors == [] and opened.other_requests == []
+    page.close()
