@@ -1,8 +1,13 @@
 """The mission viewer: one self-contained HTML page that plays a plan in time.
 
-    ptr-mission view PLAN [--scenario SCENARIO] [--out mission.html]
+    ptr-mission view PLAN [--scenario SCENARIO] [--out mission.html] [--run RUN_JSON]
 
-(``ptr-mission plan`` writes ``mission.html`` beside ``plan.json`` as well.)
+(``ptr-mission plan`` writes ``mission.html`` beside ``plan.json`` as well; ``ptr-mission simulate --out DIR``
+writes ``DIR/simulation.html``, the page over a simulated run.)
+
+With a run record (``--run``, :mod:`problems.monitoring.run_record`) the page shows the simulated run over
+the plan: the UGV's actual path and the UAVs' flown paths, the vehicles moving as they did in the run (the
+planned UGV beside the actual one), the re-plans and the rendezvous lost (docs/mission.md, "The viewer").
 
 The page shows the map (obstacles (6), targets coloured by cluster, each
 target's rendezvous set R_K(p_m, gamma_e) (15), the integrated UGV path (18)
@@ -896,8 +901,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("plan", help="plan.json")
     parser.add_argument("--scenario", default=None, help="scenario TOML (default: beside the plan, else shipped)")
     parser.add_argument("--out", default=None, help=f"output file (default: {FILENAME} beside the plan)")
+    parser.add_argument("--run", default=None, help="a run record of the plan (ptr-mission simulate --out DIR)")
     args = parser.parse_args(argv)
-    return main_view(args.plan, args.scenario, args.out)
+    return main_view(args.plan, args.scenario, args.out, run_path=args.run)
 
 
 if __name__ == "__main__":
