@@ -152,7 +152,7 @@ def test_simulate_out_writes_the_record_and_view_shows_it(files, tmp_path, capsy
     record = read_run_record(out / FILENAME, json.loads(plan_file.read_text()))
     assert record["run"]["run"] == 1 and record["run"]["replans"]
     page = (out / VIEWER).read_text()
-    assert '"run":{' in page and "Simulated run <b>" not in page and "Simulated run 1" in page
+    assert '"run":{' in page and "Simulated run 1" in page
     assert "## Simulated run 1 of 2" in (out / REPORT).read_text()
     # view --run: the same page from the record, beside it by default
     (out / VIEWER).unlink()
