@@ -393,12 +393,12 @@ def _run_layers(fmap: Any, run: Mapping[str, Any], scenario: Scenario) -> list[t
     if r["ugv"] is not None:
         line = fmap.line(_a(np.array(r["ugv"]["x"], float), 2), _a(np.array(r["ugv"]["y"], float), 2),
                          line_color="#7a3d00", line_width=2.0, line_dash="dashed", name="ugv_actual")
-        items.append((f"UGV path, actual (run {k})", [line]))
+        items.append((f"UGV path, run {k}", [line]))
     xs = [s["flight"]["x"] for s in r["sorties"] if s["flight"]]
     ys = [s["flight"]["y"] for s in r["sorties"] if s["flight"]]
     if xs:
         flights = fmap.multi_line(xs, ys, line_color="#5a1f7a", line_alpha=0.7, line_width=1.2, name="uav_actual")
-        items.append((f"UAV flights, actual (run {k})", [flights]))
+        items.append((f"UAV flights, run {k}", [flights]))
     src = ColumnDataSource(_replan_columns(run, scenario), name="replans")
     if src.data["t"]:
         marks = fmap.scatter("x", "y", source=src, marker="diamond", size=11, fill_color="color", line_color="black",
@@ -409,8 +409,8 @@ def _run_layers(fmap: Any, run: Mapping[str, Any], scenario: Scenario) -> list[t
             ("re-plan", "UAV @uav, target @target, t = @t{0.0} s (@reason)"),
             ("solve", "@solve{0.000} s"), ("status", "@status"), ("outcome", "@kind")]))
         fmap.add_tools(TapTool(renderers=[marks]))
-        items.append(("re-plans at the target (colour: adopted, law (27), kept, given up; click: its time)", [marks]))
-        items.append(("re-plans' forecast of the UGV at t_r", [goals]))
+        items.append(("re-plans (adopted / law (27) / kept / given up)", [marks]))
+        items.append(("re-plans' forecasts of the UGV", [goals]))
     lost = ColumnDataSource(_lost_columns(run), name="lost")
     if lost.data["t"]:
         crosses = fmap.scatter("x", "y", source=lost, marker="x", size=20, line_color=VIOLATION_COLOR, line_width=3)
@@ -418,7 +418,7 @@ def _run_layers(fmap: Any, run: Mapping[str, Any], scenario: Scenario) -> list[t
             ("rendezvous lost", "target @target (UAV @uav) at t_r = @t{0.0} s"), ("why", "@why"),
             ("", "@message")]))
         fmap.add_tools(TapTool(renderers=[crosses]))
-        items.append(("rendezvous lost (at the UGV at t_r; click: its time)", [crosses]))
+        items.append(("rendezvous lost (the UGV at t_r)", [crosses]))
     from bokeh.models import CustomJS
 
     for source in (src, lost):
