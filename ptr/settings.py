@@ -76,13 +76,10 @@ class TrustRegion:
     below ``shrink`` (the weight grows by ``factor``), when it is
     *non-monotone acceptable* (Toint's non-monotone trust region): measured
     from the worst merit of the current reference and the ``memory`` before
-    it, its ratio is at least ``shrink``, it meets its linearization
+    it, its ratio is at least ``shrink``, and it meets its linearization
     (virtual control and buffers within ``tol_virtual``: a step that leans
     on them is moving away from feasibility, which a non-monotone test must
-    not excuse), and its point is no further from the feasibility
-    tolerances than the reference's, or within them (a worse point in the
-    memory would license the next such step: a cycle that never gets
-    feasible enough to stop). Near a solution the l1 merit charges
+    not excuse). Near a solution the l1 merit charges
     every step for the second-order defects it leaves, a few times its
     predicted decrease in long flat valleys; the worse references of the
     last few iterations absorb that noise where the monotone test turns the

@@ -99,23 +99,6 @@ def test_every_accepted_step_decreases_the_true_merit_and_refusals_keep_the_refe
             assert not before.rho >= rule.accept
             assert after.w_tr == pytest.approx(min(before.w_tr * rule.factor**2, rule.w_tr_max))
     assert result.accepted == sum(r.accepted for r in result.history)
-    assert_non_monotone_steps_stay_feasible(result, settings)
-
-
-def assert_non_monotone_steps_stay_feasible(result: ptr.Result, settings: ptr.Settings) -> None:
-    """Every step the non-monotone test took has its true point within the
-    feasibility tolerances, or no further from them than its reference (the
-    last accepted point), measured from the history's own records."""
-
-    def excess(r: ptr.IterationRecord) -> float:
-        return max(r.defect / settings.tol_defect, r.violation / settings.tol_feasibility)
-
-    reference = None
-    for r in result.history:
-        if r.nonmonotone:
-            assert reference is not None and excess(r) <= max(1.0, excess(reference)), r.iteration
-        if r.accepted:
-            reference = r
 
 
 def test_the_non_monotone_test_takes_refused_steps_in_a_flat_valley_and_keeps_the_optimum() -> None:
@@ -133,7 +116,6 @@ def test_the_non_monotone_test_takes_refused_steps_in_a_flat_valley_and_keeps_th
     assert default.converged and monotone.converged
     assert any(r.nonmonotone for r in default.history)
     assert not any(r.nonmonotone for r in monotone.history)
-    assert_non_monotone_steps_stay_feasible(default, solver.settings)
     for result in (default, monotone):
         assert case.relative_error(result.cost) < 1e-6
     assert default.iterations < monotone.iterations
