@@ -366,8 +366,7 @@ class Solver:
         accepted, w_next, kappa = rule.judge(rho, state.w_tr, state.curvature_weight)
         nonmonotone = False
         if (state.trusted and not accepted and not trial.problem and predicted > 0 and state.recent
-                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual
-                and _excess(trial.infeas, settings) <= max(1.0, _excess(state.infeas, settings))):
+                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual):
             worst = max(phi_ref, *(merit(c, inf, mu) for c, inf in state.recent))
             accepted, w_next, kappa = rule.nonmonotone(
                 _ratio(worst, merit(trial.cost, trial.infeas, mu), predicted, ""), state.w_tr)
