@@ -156,18 +156,8 @@ def edited(data: dict, path: str, value: object) -> dict:
 
 
 @pytest.fixture(scope="module")
-def scenario() -> Scenario:
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
 def law(scenario: Scenario) -> RecoveryLaw:
     return recovery_law(scenario.uav)
-
-
-@pytest.fixture(scope="module")
-def plan(law: RecoveryLaw, scenario: Scenario) -> dict:
-    return build_plan(law, scenario)
 
 
 def found(report: CheckReport, item: str, where: str, pattern: str = "") -> bool:

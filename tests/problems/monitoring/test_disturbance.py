@@ -10,7 +10,6 @@ reproduce; bad parameters exit 2 with one message naming the option or key."""
 
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
 
@@ -28,21 +27,11 @@ from problems.monitoring.disturbance import (
     drive,
 )
 from problems.monitoring.reachable import recovery_law
-from problems.monitoring.scenario import Scenario, parse_scenario
+from problems.monitoring.scenario import Scenario
 from problems.monitoring.simulate import format_simulation, simulate_plan
-from tests.problems.monitoring.test_check import SCENARIO, build_plan, to_toml
+from tests.problems.monitoring.test_check import SCENARIO, to_toml
 
 GOLDEN = Path(__file__).parent / "data" / "simulate_check_test_seed2.txt"
-
-
-@pytest.fixture(scope="module")
-def scenario() -> Scenario:
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
-def plan(scenario: Scenario) -> dict:
-    return build_plan(recovery_law(scenario.uav), scenario)
 
 
 @pytest.fixture(scope="module")

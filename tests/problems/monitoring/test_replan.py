@@ -10,7 +10,6 @@ closed form, the energy (5) by Gauss-Legendre quadrature), not by the solver's o
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -22,7 +21,7 @@ from problems.monitoring.disturbance import Disturbance, PlannedPath, drive
 from problems.monitoring.mission import recovery_planner
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.replan import Replanner, ReplanSettings
-from problems.monitoring.scenario import Scenario, parse_scenario
+from problems.monitoring.scenario import Scenario
 from problems.monitoring.simulate import (
     MonitoringModel,
     ReturnMode,
@@ -35,11 +34,6 @@ from tests.problems.monitoring.test_check import SCENARIO, build_plan, to_toml
 
 LOW = MonitoringModel(low=0.2, high=0.3, noise=0.2)  # far below break-even: nobody runs out before t_e
 STOP = Disturbance(stops=((400.0, 300.0),))  # 600 m behind at 700 s; catching up at 2 m/s net: 200 m at t_r
-
-
-@pytest.fixture(scope="module")
-def scenario() -> Scenario:
-    return parse_scenario(copy.deepcopy(SCENARIO))
 
 
 @pytest.fixture(scope="module")

@@ -31,15 +31,10 @@ from problems.monitoring.run_record import (
     run_record,
     write_run_record,
 )
-from problems.monitoring.scenario import Scenario, parse_scenario
+from problems.monitoring.scenario import Scenario
 from problems.monitoring.simulate import FIGURE, Failure, SimulationReport, simulate_plan
 from tests.problems.monitoring.test_check import SCENARIO, to_toml
 from tests.problems.monitoring.test_replan import LOW, STOP, optimized_plan
-
-
-@pytest.fixture(scope="module")
-def scenario() -> Scenario:
-    return parse_scenario(copy.deepcopy(SCENARIO))
 
 
 @pytest.fixture(scope="module")

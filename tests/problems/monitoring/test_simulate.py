@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
-from problems.monitoring.scenario import Scenario, parse_scenario
+from problems.monitoring.scenario import Scenario
 from problems.monitoring.simulate import (
     FIGURE,
     EarlyReturn,
@@ -34,25 +34,15 @@ from problems.monitoring.simulate import (
     main_simulate,
     simulate_plan,
 )
-from tests.problems.monitoring.test_check import K1, K2, SCENARIO, N, build_plan, to_toml, ugv_nodes
+from tests.problems.monitoring.test_check import K1, K2, SCENARIO, N, to_toml, ugv_nodes
 
 LOW = MonitoringModel(low=0.2, high=0.3, noise=0.2)  # far below break-even: nobody runs out before t_e
 HIGH = MonitoringModel(low=3.0, high=4.0, noise=0.2)  # 3-4x break-even: everybody leaves early on energy
 
 
 @pytest.fixture(scope="module")
-def scenario() -> Scenario:
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
 def law(scenario: Scenario) -> RecoveryLaw:
     return recovery_law(scenario.uav)
-
-
-@pytest.fixture(scope="module")
-def plan(law: RecoveryLaw, scenario: Scenario) -> dict:
-    return build_plan(law, scenario)
 
 
 @pytest.fixture(scope="module")

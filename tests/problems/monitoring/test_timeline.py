@@ -4,26 +4,12 @@ energy of a sortie against the legs' exact energies."""
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
 
 from problems.monitoring.figures import uav_leg_states
-from problems.monitoring.reachable import recovery_law
-from problems.monitoring.scenario import parse_scenario
 from problems.monitoring.timeline import PHASES, Timeline, phases_at
-from tests.problems.monitoring.test_check import SCENARIO, T_B, T_L, build_plan, ugv_at
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
-def plan(scenario):
-    return build_plan(recovery_law(scenario.uav), scenario)
+from tests.problems.monitoring.test_check import T_B, T_L, ugv_at
 
 
 @pytest.fixture(scope="module")

@@ -15,22 +15,11 @@ import pytest
 from problems.monitoring.cli import main
 from problems.monitoring.display import DISPLAY_TOL, hermite_at
 from problems.monitoring.generate import to_toml
-from problems.monitoring.reachable import recovery_law
-from problems.monitoring.scenario import load_scenario, parse_scenario
+from problems.monitoring.scenario import load_scenario
 from problems.monitoring.timeline import Timeline
 from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.viewer import PLAYBACK_S, SPEEDS, default_speed, render_html, ugv_knots
-from tests.problems.monitoring.test_check import SCENARIO, build_plan
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
-def plan(scenario):
-    return build_plan(recovery_law(scenario.uav), scenario)
+from tests.problems.monitoring.test_check import SCENARIO
 
 
 @pytest.fixture()

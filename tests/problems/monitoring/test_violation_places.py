@@ -8,21 +8,8 @@ import numpy as np
 import pytest
 
 from problems.monitoring.check import Violation, check_plan
-from problems.monitoring.reachable import recovery_law
-from problems.monitoring.scenario import parse_scenario
 from problems.monitoring.timeline import Timeline
 from problems.monitoring.violation_places import locate
-from tests.problems.monitoring.test_check import SCENARIO, build_plan
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return parse_scenario(copy.deepcopy(SCENARIO))
-
-
-@pytest.fixture(scope="module")
-def plan(scenario):
-    return build_plan(recovery_law(scenario.uav), scenario)
 
 
 def _placed(scenario, plan):
