@@ -49,7 +49,7 @@ from ptr.result import IterationRecord, Result
 from ptr.scaling import AffineScaling, make_scaling
 from ptr.settings import COMPILED_FIELDS, Settings, TrustMetric
 from ptr.status import Status, SubproblemStatus
-from ptr.structure import varying_columns
+from ptr.structure import Structure, problem_structure
 from ptr.subproblem import StructureError, Subproblem, SubproblemSolution, pack
 
 #: Below this magnitude the cost at the guess is taken as zero and the cost scale is 1.
@@ -104,7 +104,7 @@ class PTRState(NamedTuple):
             non-finite model (reset by an accepted step).
         last_issue: the latest such failure, for the final message.
         stop: set when nothing can continue the solve (an infeasible convex
-            part, a linearization outside its sampled structure).
+            part, a linearization outside its analyzed structure).
         recent: ``(cost, infeas)`` of the references before this one, latest
             first, at most ``TrustRegion.memory`` (the non-monotone test's).
     """
@@ -165,59 +165,38 @@ class Solver:
         self.scaling: AffineScaling = make_scaling(problem, guess)
         jitted = make_model(problem, self.scaling, self.settings.rk4_substeps)
         self._model = jitted.lower(*self._model_args(guess, constants)).compile()
-        samples = self._structure_samples(guess, constants)
-        self._hessian, curvature_columns = self._compile_curvature(guess, constants, samples)
+        #: The columns each linearization can use and is not affine in (:mod:`ptr.structure`).
+        self.structure: Structure = problem_structure(problem, self.settings.rk4_substeps)
+        self._hessian, curvature_columns = self._compile_curvature(guess, constants, self.structure)
         t1 = time.perf_counter()
         self.subproblem = Subproblem(problem, self.scaling, self.settings,
-                                     samples if self.settings.sparse_jacobians else (), curvature_columns)
+                                     self.structure if self.settings.sparse_jacobians else None, curvature_columns)
         self.subproblem.compile()
         t2 = time.perf_counter()
         self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1}
 
     # -- build ------------------------------------------------------------
-    def _structure_samples(self, guess: Guess, constants: Mapping[str, Any], count: int = 3) -> tuple[Model, ...]:
-        """The model at the guess and at ``count`` random points of the scaled
-        box (every variable at ``center +- scale``, float constants perturbed),
-        to find the columns each linearization uses (:mod:`ptr.structure`)."""
-        rng = np.random.default_rng(20261212)
-        p = self.problem
-        samples = [self._evaluate(guess, constants)]
-        for _ in range(count):
-            shapes = ((p.N + 1, p.nx), (p.N + 1, p.nu), (p.N,), (p.n_params,))
-            point = Guess(*self.scaling.from_scaled(*(rng.uniform(-1.0, 1.0, shape) for shape in shapes)))
-            perturbed = {
-                k: (v + rng.normal(0.0, 1.0, np.shape(v)) * np.maximum(1.0, np.abs(v))
-                    if np.issubdtype(np.asarray(v).dtype, np.floating) else v)
-                for k, v in constants.items()
-            }
-            samples.append(self._evaluate(point, perturbed))
-        return tuple(samples)
-
-    def _compile_curvature(self, guess: Guess, constants: Mapping[str, Any], samples: tuple[Model, ...]):
+    def _compile_curvature(self, guess: Guess, constants: Mapping[str, Any], structure: Structure):
         """The compiled Hessian of the Lagrangian (:mod:`ptr.curvature`), and
         the packed interval and node columns it differentiates: those in which
-        some linearization is not constant across the samples (a column every
+        some linearization is not affine (:mod:`ptr.structure`; a column every
         function is affine in has no curvature)."""
         pb = self.problem
         if not self.settings.curvature:
             return None, None
-        nz = pb.nx + 2 * pb.nu + 1 + pb.n_params
-        nzn = pb.nx + pb.nu + pb.n_params
         n_con = len(pb.nonconvex_constraints)
-        interval_blocks = [[m.dyn_coeff for m in samples]]
-        interval_blocks += [[m.interval_constraints[i].coeff for m in samples] for i in range(n_con)]
-        node_blocks = [[m.constraints[i].coeff for m in samples] for i in range(n_con)]
-        node_blocks += [[m.costs[j].coeff for m in samples] for j in range(len(pb.nonconvex_costs))]
-        interval_cols = varying_columns(interval_blocks, nz)
-        node_cols = varying_columns(node_blocks, nzn)
+        own: dict[str | int, np.ndarray] = {"dynamics": structure.curvature_columns("dynamics")}
+        for i in range(n_con):
+            own[i] = structure.curvature_columns("interval_constraints", i)
+        node_sets = [structure.curvature_columns("constraints", i) for i in range(n_con)]
+        node_sets += [structure.curvature_columns("costs", j) for j in range(len(pb.nonconvex_costs))]
+        interval_cols = np.unique(np.concatenate([np.zeros(0, int), *own.values()]))
+        node_cols = np.unique(np.concatenate([np.zeros(0, int), *node_sets]))
         if pb.time_mode is TimeMode.FIXED:  # s_k is data, not a variable: no curvature along it
             interval_cols = interval_cols[interval_cols != pb.nx + 2 * pb.nu]
         if not interval_cols.size and not node_cols.size:
             return None, None
         self._curvature_free = free_curvature_entries(pb, interval_cols, node_cols)
-        own: dict[str | int, np.ndarray] = {"dynamics": varying_columns(interval_blocks[:1], nz)}
-        for i in range(n_con):
-            own[i] = varying_columns(interval_blocks[1 + i:2 + i], nz)
         hessian = make_lagrangian_hessian(pb, self.scaling, curvature_substeps(self.settings.rk4_substeps),
                                           interval_cols, node_cols, own)
         compiled = hessian.lower(*self._model_args(guess, constants),

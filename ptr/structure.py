@@ -1,4 +1,4 @@
-"""Which columns of the linearized model can be non-zero.
+"""Which columns of the linearized model can be non-zero, and where it is not affine.
 
 Every linearization row of the subproblem (the discretized dynamics, eq. 23,
 and each non-convex constraint or cost) multiplies a packed vector of scaled
@@ -9,25 +9,33 @@ subproblem gives a CVXPY parameter only to the columns a function can use.
 That matters because CVXPY's compile time and memory grow with the
 number of parameter entries times the number of variables: on the UGV problem
 (26) the dense layout had 59 000 parameter entries, 4.8 GB and 28 s to compile.
+The curvature of the Lagrangian (:mod:`ptr.curvature`) likewise
+differentiates only the columns some function is not affine in.
 
-The columns are found numerically: the union of the non-zero (or non-finite)
-Jacobian columns at the guess and at a few random points of the scaled box
-(every variable at ``center +- scale``). A function whose dependence on a
-variable vanishes at all of them (a branch of ``jnp.where`` never taken
-there) would be linearized wrongly. Every iteration checks the columns it
-left out are still exactly zero, and stops the solve with a message naming
-the function and the variable if they are not
+Both sets are exact structural over-approximations, read from each
+function's JAX program by :mod:`ptr.sparsity` (per block of rows: the
+function of one packed row, the dynamics through their RK4 flow, a
+constraint between the nodes through the flow to its points), once, when
+the Solver is built; they hold for any reference and any runtime constants.
+Every iteration still checks that the columns left out are exactly zero and
+stops the solve with a message naming the function and the variable if they
+are not: an assertion of the analysis, which should never fire
 (:attr:`ptr.settings.Settings.sparse_jacobians` turns the whole thing off).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from ptr.problem import Problem
+from ptr.integrate import foh_flow, foh_flow_points
+from ptr.problem import NonconvexConstraint, NonconvexCost, Problem
+from ptr.sparsity import Pattern, pattern
 
 
 @dataclass(frozen=True)
@@ -76,33 +84,105 @@ def node_labels(problem: Problem) -> tuple[str, ...]:
     return (*(f"x[{i}]" for i in range(nx)), *(f"u[{i}]" for i in range(nu)), *(f"p[{i}]" for i in range(n_p)))
 
 
-def used_columns(coeffs: Iterable[np.ndarray], width: int) -> np.ndarray:
-    """Indices of the columns that are non-zero or non-finite in any of ``coeffs``."""
-    used = np.zeros(width, bool)
-    for c in coeffs:
-        c = np.asarray(c)
-        if c.size:
-            used |= np.any((c != 0.0) | ~np.isfinite(c), axis=0)
-    return np.flatnonzero(used)
-
-
 def dense_columns(name: str, labels: Sequence[str]) -> Columns:
     """Every column active (``Settings.sparse_jacobians`` off)."""
     return Columns(name, np.arange(len(labels)), len(labels), tuple(labels))
 
 
-def varying_columns(blocks: Iterable[Sequence[np.ndarray]], width: int) -> np.ndarray:
-    """Indices of the columns whose coefficients differ between the samples of
-    some block (``blocks``: per block of rows, its coefficients at each
-    sample): the columns some function is not affine in, where its Hessian
-    can be non-zero (:mod:`ptr.curvature`)."""
-    varying = np.zeros(width, bool)
-    for samples in blocks:
-        arrays = [np.asarray(c, float) for c in samples]
-        if not arrays or not arrays[0].size:
-            continue
-        stack = np.stack(arrays)  # [samples, R, width]
-        spread = np.max(stack, axis=0) - np.min(stack, axis=0)
-        size = np.maximum(np.max(np.abs(stack), axis=0), 1.0)
-        varying |= np.any((spread > 1e-12 * size) | ~np.isfinite(spread), axis=0)
-    return np.flatnonzero(varying)
+@dataclass(frozen=True)
+class Structure:
+    """The :class:`ptr.sparsity.Pattern` of every block of linearization rows
+    of a problem, in the order of :class:`ptr.linearize.Model` (``None``: a
+    block with no rows).
+
+    Attributes:
+        dynamics: the flow ``x_{k+1}(x_k, u_k, u_{k+1}, s_k, p)`` (eq. 23).
+        constraints: per non-convex constraint, at its nodes, in ``(x_k, u_k, p)``.
+        interval_constraints: per non-convex constraint, between the nodes (or
+            per interval), in ``(x_k, u_k, u_{k+1}, s_k, p)``.
+        costs: per non-convex cost, in ``(x_k, u_k, p)``.
+    """
+
+    dynamics: Pattern
+    constraints: tuple[Pattern | None, ...]
+    interval_constraints: tuple[Pattern | None, ...]
+    costs: tuple[Pattern | None, ...]
+
+    def block(self, field: str, index: int | None = None) -> Pattern | None:
+        """The pattern of ``field`` (a :class:`Structure` field name), item ``index``."""
+        value = getattr(self, field)
+        return value if index is None else value[index]
+
+    def columns(self, name: str, field: str, index: int | None, labels: Sequence[str]) -> Columns:
+        """The :class:`Columns` of one block: the columns its rows can depend on
+        (a block that depends on nothing keeps one, zero, column)."""
+        pat = self.block(field, index)
+        active = pat.jacobian_columns if pat is not None else np.zeros(0, int)
+        return Columns(name, active if active.size else np.arange(1), len(labels), tuple(labels))
+
+    def curvature_columns(self, field: str, index: int | None = None) -> np.ndarray:
+        """The columns in which block ``field[index]`` is not affine."""
+        pat = self.block(field, index)
+        return pat.curvature_columns if pat is not None else np.zeros(0, int)
+
+    @property
+    def dense_primitives(self) -> frozenset[str]:
+        """Primitives some block's analysis did not know (treated densely)."""
+        pats = [self.dynamics, *self.constraints, *self.interval_constraints, *self.costs]
+        return frozenset().union(*(p.dense_primitives for p in pats if p is not None))
+
+
+def _interval_parts(z: jax.Array, nx: int, nu: int) -> tuple[jax.Array, ...]:
+    """``(x_k, u_k, u_{k+1}, s_k, p)`` of a packed interval row."""
+    return z[:nx], z[nx:nx + nu], z[nx + nu:nx + 2 * nu], z[nx + 2 * nu], z[nx + 2 * nu + 1:]
+
+
+def _node_fn(item: NonconvexConstraint | NonconvexCost, nx: int, nu: int) -> Callable[..., jax.Array]:
+    def fn(z: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+        return jnp.asarray(item.fn(z[:nx], z[nx:nx + nu], z[nx + nu:], c), dtype=jnp.float64)
+
+    return fn
+
+
+def _interval_fn(problem: Problem, con: NonconvexConstraint, substeps: int) -> Callable[..., jax.Array]:
+    """A constraint's function of the packed interval row: itself for a
+    ``per_interval`` one, else at its points inside the interval through the
+    flow (as :func:`ptr.linearize._linearize_between` linearizes it)."""
+    nx, nu = problem.nx, problem.nu
+    if con.per_interval:
+        def per_interval(z: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+            return jnp.asarray(con.fn(*_interval_parts(z, nx, nu), c), dtype=jnp.float64)
+
+        return per_interval
+    M = con.between_nodes
+    taus = jnp.array([(i + 1) / (M + 1) for i in range(M)])
+
+    def between(z: jax.Array, c: Mapping[str, Any]) -> jax.Array:
+        x_k, u_k, u_next, s_k, p = _interval_parts(z, nx, nu)
+        states = foh_flow_points(problem.dynamics, x_k, u_k, u_next, s_k, p, c, substeps, M)
+        inputs = u_k[None, :] + taus[:, None] * (u_next - u_k)[None, :]
+        return jax.vmap(lambda x, u: jnp.atleast_1d(jnp.asarray(con.fn(x, u, p, c), dtype=jnp.float64)))(
+            states, inputs)
+
+    return between
+
+
+def problem_structure(problem: Problem, substeps: int) -> Structure:
+    """The :class:`Structure` of ``problem``'s linearization (``substeps``: the
+    RK4 steps per interval of its model), from each function's program."""
+    nx, nu, n_p = problem.nx, problem.nu, problem.n_params
+    nz, nzn = nx + 2 * nu + 1 + n_p, nx + nu + n_p
+    c = {k: jnp.asarray(v) for k, v in problem.constant_values().items()}
+
+    def flow(z: jax.Array, cc: Mapping[str, Any]) -> jax.Array:
+        return foh_flow(problem.dynamics, *_interval_parts(z, nx, nu), cc, substeps)
+
+    nodes, between = [], []
+    for con in problem.nonconvex_constraints:
+        on_nodes = con.on_nodes and problem.node_indices(con).size > 0
+        nodes.append(pattern(_node_fn(con, nx, nu), nzn, c) if on_nodes else None)
+        on_intervals = con.on_intervals > 0 and problem.interval_indices(con).size > 0
+        between.append(pattern(_interval_fn(problem, con, substeps), nz, c) if on_intervals else None)
+    costs = tuple(pattern(_node_fn(cost, nx, nu), nzn, c) if problem.node_indices(cost).size else None
+                  for cost in problem.nonconvex_costs)
+    return Structure(pattern(flow, nz, c), tuple(nodes), tuple(between), costs)

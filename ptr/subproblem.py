@@ -58,12 +58,12 @@ from ptr.problem import ConstraintKind, Guess, Problem, TimeMode, Variables
 from ptr.scaling import AffineScaling
 from ptr.settings import ConvexSolver, Settings
 from ptr.status import SubproblemStatus, map_cvxpy_status
-from ptr.structure import Columns, dense_columns, interval_labels, node_labels, used_columns
+from ptr.structure import Columns, Structure, dense_columns, interval_labels, node_labels
 
 
 class StructureError(ValueError):
     """A linearization became non-zero in a column the subproblem left out
-    (see :mod:`ptr.structure`)."""
+    (see :mod:`ptr.structure`): the structural analysis missed a dependence."""
 
 
 @dataclass(frozen=True)
@@ -175,8 +175,9 @@ def _active(coeff: np.ndarray, cols: Columns) -> np.ndarray:
     bad = cols.dropped_nonzero(coeff)
     if bad is not None:
         raise StructureError(
-            f"{cols.name}: its linearization depends on {bad} here, but did not at any point sampled when the "
-            "solver was built; build the Solver with Settings(sparse_jacobians=False)"
+            f"{cols.name}: its linearization depends on {bad} here, outside the columns the analysis of its "
+            "program found (ptr.sparsity: a bug, please report it); build the Solver with "
+            "Settings(sparse_jacobians=False)"
         )
     return coeff if cols.dense else coeff[:, cols.active]
 
@@ -208,12 +209,12 @@ class Subproblem:
         problem: Problem,
         scaling: AffineScaling,
         settings: Settings,
-        samples: tuple[Model, ...] = (),
+        structure: Structure | None = None,
         curvature_columns: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        """``samples``: models evaluated at a few points; when given, each block
-        of linearization rows gets parameters only for the columns non-zero in
-        one of them (:mod:`ptr.structure`); otherwise every column does.
+        """``structure``: when given, each block of linearization rows gets
+        parameters only for the columns it can depend on (:mod:`ptr.structure`);
+        otherwise every column does.
         ``curvature_columns``: the packed interval and node columns the
         curvature blocks of :mod:`ptr.curvature` use (none: no curvature term)."""
         self.problem = problem
@@ -303,18 +304,16 @@ class Subproblem:
                 slot[p_], flat[p_] = 3, c[p_] - nx - 2 * nu - 1
             return slot, flat
 
-        def columns(name: str, coeffs: list[np.ndarray], labels: tuple[str, ...]) -> Columns:
-            if not samples:
+        def columns(name: str, field: str, index: int | None, labels: tuple[str, ...]) -> Columns:
+            if structure is None:
                 return dense_columns(name, labels)
-            active = used_columns(coeffs, len(labels))
-            # A block that depends on nothing keeps one (zero) column.
-            return Columns(name, active if active.size else np.arange(1), len(labels), labels)
+            return structure.columns(name, field, index, labels)
 
         constraints: list = []
         #: Index in ``constraints`` of each row block's CVXPY constraint (parameter path), by block name.
         self.row_constraints: dict[str, int] = {}
         # Dynamics (eq. 23) with virtual control.
-        self.dyn_cols = columns("dynamics", [m.dyn_coeff for m in samples], z_labels)
+        self.dyn_cols = columns("dynamics", "dynamics", None, z_labels)
         rows = np.repeat(np.arange(N), nx)
         if self.direct:
             self.dyn_coeff = Values((N * nx, self.dyn_cols.active.size), "dyn_coeff")
@@ -352,8 +351,7 @@ class Subproblem:
                 )
             for field_name, rows_of, per_row, V, labels, tag in parts:
                 R = rows_of.size * per_row
-                cols = columns(f"constraint {con.name!r} ({tag})",
-                               [getattr(m, field_name)[i].coeff for m in samples], labels)
+                cols = columns(f"constraint {con.name!r} ({tag})", field_name, i, labels)
                 inequality = con.kind is ConstraintKind.INEQUALITY
                 block_rows = np.repeat(rows_of, per_row)
                 if self.direct:
@@ -415,7 +413,7 @@ class Subproblem:
         lin_cost = cp.Constant(0.0)
         for j, cost in enumerate(problem.nonconvex_costs):
             nodes = problem.node_indices(cost)
-            cols = columns(f"cost {cost.name!r}", [m.costs[j].coeff for m in samples], zn_labels)
+            cols = columns(f"cost {cost.name!r}", "costs", j, zn_labels)
             Gc = cp.Parameter((nodes.size, cols.active.size), name=f"Gc_{cost.name}")
             c0 = cp.Parameter(nodes.size, name=f"c0_{cost.name}")
             lin_cost = lin_cost + cp.sum(cp.multiply(Gc, Zn[nodes][:, cols.active])) + cp.sum(c0)
