@@ -51,8 +51,10 @@ from jax.extend import core as jcore
 
 #: The channels of a dependency array ``[*shape, 3, width]``: value, derivative, non-affine.
 V, G, N = 0, 1, 2
-#: A loop is unrolled (exact, with the loop counter known) when its trip count
-#: times its body's equations is at most this; otherwise iterated to a fixed point.
+#: A scan is iterated to a fixed point (its sets for any trip count); if an index
+#: in its body was then unknown (a loop counter, a slice of ``xs``), it is unrolled
+#: instead (exact, with the counter known at each step) when its trip count times
+#: its body's equations is at most this.
 UNROLL_BUDGET = 4000
 #: Values with more elements than this are not folded at analysis time.
 FOLD_LIMIT = 1_000_000
@@ -143,6 +145,8 @@ class _Analysis:
     def __init__(self, width: int) -> None:
         self.width = width
         self.dense: set[str] = set()
+        #: Data movements whose indices were not known (each output element took every input element).
+        self.index_misses = 0
 
     # -- helpers -------------------------------------------------------------
     def full(self, info: _Info, shape: tuple[int, ...]) -> np.ndarray:
@@ -333,6 +337,7 @@ class _Analysis:
                 for o in outs:
                     o[..., N, :] = o[..., G, :]
             return [_Info(o, None) for o in outs]
+        self.index_misses += 1
         t = self.total([ins[j] for j in data])
         index = self.total([ins[j] for j in others])
         t[V] |= index[V]
@@ -437,27 +442,36 @@ class _Analysis:
         nc, nk, length = p["num_consts"], p["num_carry"], p["length"]
         fixed, carry, xs = ins[:nc], list(ins[nc:nc + nk]), ins[nc + nk:]
         y_vars = eqn.outvars[nk:]
-        if length * max(1, len(jaxpr.eqns)) <= UNROLL_BUDGET:
-            ys: list[list[_Info]] = []
-            steps = range(length - 1, -1, -1) if p["reverse"] else range(length)
-            for t in steps:
-                x_t = [_Info(None if x.deps is None else x.deps[t], None if x.known is None else x.known[t])
-                       for x in xs]
-                out = self.run(jaxpr, consts, [*fixed, *carry, *x_t])
-                carry, y = out[:nk], out[nk:]
-                ys.append(y)
-            if p["reverse"]:
-                ys.reverse()
-            stacked = []
-            for j, var in enumerate(y_vars):
-                per = [y[j] for y in ys]
-                if all(y.deps is None for y in per):
-                    known = None if any(y.known is None for y in per) else np.stack([y.known for y in per])
-                    stacked.append(_Info(None, known))
-                else:
-                    shape = _shape(var.aval)[1:]
-                    stacked.append(_Info(np.stack([self.full(y, shape) for y in per]), None))
-            return [*carry, *stacked]
+        misses = self.index_misses
+        looped = self.scan_fixpoint(jaxpr, consts, fixed, carry, xs, nk, y_vars)
+        if self.index_misses == misses or length * max(1, len(jaxpr.eqns)) > UNROLL_BUDGET:
+            return looped
+        self.index_misses = misses  # unrolled, the loop counter and the xs are known at each step
+        ys: list[list[_Info]] = []
+        steps = range(length - 1, -1, -1) if p["reverse"] else range(length)
+        for t in steps:
+            x_t = [_Info(None if x.deps is None else x.deps[t], None if x.known is None else x.known[t])
+                   for x in xs]
+            out = self.run(jaxpr, consts, [*fixed, *carry, *x_t])
+            carry, y = out[:nk], out[nk:]
+            ys.append(y)
+        if p["reverse"]:
+            ys.reverse()
+        stacked = []
+        for j, var in enumerate(y_vars):
+            per = [y[j] for y in ys]
+            if all(y.deps is None for y in per):
+                known = None if any(y.known is None for y in per) else np.stack([y.known for y in per])
+                stacked.append(_Info(None, known))
+            else:
+                shape = _shape(var.aval)[1:]
+                stacked.append(_Info(np.stack([self.full(y, shape) for y in per]), None))
+        return [*carry, *stacked]
+
+    def scan_fixpoint(self, jaxpr: Any, consts: Sequence[Any], fixed: list[_Info], carry: list[_Info],
+                      xs: list[_Info], nk: int, y_vars: Sequence[Any]) -> list[_Info]:
+        """A scan's outputs for any trip count: the carry's sets grown to a fixed
+        point, each ``xs`` slice the union of all, each ``ys`` slice the same."""
         x_any = [_Info(None if x.deps is None else x.deps.any(axis=0), None) for x in xs]
         carry = [_Info(c.deps, None) for c in carry]
         while True:
