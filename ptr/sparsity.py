@@ -15,9 +15,10 @@ array, three sets of columns of ``z`` (boolean masks over the columns):
   its value on but no derivative);
 * ``N``, the columns its derivative can *vary* in, i.e. where the function
   is not affine (a subset of ``G``: a sum keeps its operands' sets, a product
-  of two terms that both depend on ``z`` adds both ``G``, ``sin`` turns its
-  ``G`` into ``N``; a ``jnp.where`` whose condition depends on ``z`` adds its
-  branches' ``G``, since the derivative jumps where the condition flips).
+  adds one factor's ``G`` where the other factor's value depends on ``z``,
+  ``sin`` turns its ``G`` into ``N``; a ``jnp.where`` whose condition depends
+  on ``z`` adds its branches' ``G``, since the derivative jumps where the
+  condition flips).
 
 The analysis is structural: both branches of a ``select_n``/``cond`` are
 kept, an index that is not a constant makes an element depend on every
@@ -260,14 +261,17 @@ class _Analysis:
         return [_Info(out, None)]
 
     def product(self, eqn: Any, ins: list[_Info], divide: bool) -> list[_Info]:
-        """``a * b`` (``a / b``): non-affine in both operands' columns where both
-        (where the divisor) depend on ``z``; zero where a known factor is."""
+        """``a * b``: the derivative ``a' b + a b'`` varies in ``a``'s ``G``
+        where ``b``'s value depends on ``z`` (and the other way round); for
+        ``a / b``, in ``a``'s ``G`` where ``b``'s value does, and in all of
+        ``b``'s ``G``. Zero where a known factor (the numerator) is."""
         shape = _shape(eqn.outvars[0].aval)
         a, b = (self.full(i, shape) for i in ins)
         out = a | b
         ga, gb = a[..., G, :], b[..., G, :]
-        cross = gb.any(-1) if divide else ga.any(-1) & gb.any(-1)
-        out[..., N, :] |= (ga | gb) & cross[..., None]
+        va, vb = a[..., V, :].any(-1), b[..., V, :].any(-1)
+        out[..., N, :] |= ga & vb[..., None]
+        out[..., N, :] |= gb if divide else gb & va[..., None]
         for i in ins[:1] if divide else ins:
             if i.known is not None:
                 out &= np.broadcast_to(i.known != 0, shape)[..., None, None]
@@ -347,8 +351,9 @@ class _Analysis:
 
     def dot(self, eqn: Any, ins: list[_Info]) -> list[_Info]:
         """``dot_general``: each term ``a_ik b_kj`` brings ``a_ik``'s sets if
-        ``b_kj`` can be non-zero, ``b_kj``'s if ``a_ik`` can, and both ``G`` to
-        ``N`` if both depend on ``z``."""
+        ``b_kj`` can be non-zero, ``b_kj``'s if ``a_ik`` can, and (a product)
+        ``a_ik``'s ``G`` to ``N`` if ``b_kj``'s value depends on ``z``, and the
+        other way round."""
         a, b = ins
         shapes = [_shape(v.aval) for v in eqn.invars]
         params = dict(eqn.params, preferred_element_type=jnp.float64)
@@ -377,7 +382,7 @@ class _Analysis:
         out = np.moveaxis(total > 0, 0, -1).reshape(*out_shape, 3, self.width)
         if a.deps is not None and b.deps is not None:
             fa, fb = self.full(a, shapes[0]), self.full(b, shapes[1])
-            has_a, has_b = fa[..., G, :].any(-1).astype(float), fb[..., G, :].any(-1).astype(float)
+            has_a, has_b = fa[..., V, :].any(-1).astype(float), fb[..., V, :].any(-1).astype(float)
             ga = np.moveaxis(fa[..., G, :], -1, 0).astype(float)
             gb = np.moveaxis(fb[..., G, :], -1, 0).astype(float)
             cross = left(ga, has_b) + right(has_a, gb)  # [width, *out]
