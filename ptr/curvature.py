@@ -14,7 +14,7 @@ previous subproblem's duals), the Lagrangian of the non-convex part,
 
 has one Hessian block per interval, over the packed ``(x_k, u_k, u_{k+1},
 s_k, p)``, and one per node, over ``(x_k, u_k, p)``; only the columns some
-linearization is not affine in (:func:`ptr.structure.varying_columns`) are
+linearization is not affine in (:mod:`ptr.structure`, from the jaxpr) are
 differentiated. The dynamics' and the node functions' blocks are exact; a
 constraint imposed at points inside an interval contributes its Gauss-Newton
 part ``W^T (y . d2g/dw2) W``, ``W`` the sensitivities of the state and input

@@ -208,8 +208,8 @@ class Settings:
             lets PTR converge like SQP rather than at the trust region's pace.
         rk4_substeps: RK4 steps per interval in the discretization (eq. 23).
         sparse_jacobians: give subproblem parameters only to the columns of
-            each linearization that can be non-zero, found by sampling when
-            the Solver is built (:mod:`ptr.structure`).
+            each linearization that can be non-zero, found from its JAX
+            program when the Solver is built (:mod:`ptr.structure`).
         direct_rows: with Clarabel, keep the rows that change every iteration
             out of CVXPY and stack them straight onto its conic data
             (:mod:`ptr.assembly`). Other backends always take the CVXPY path.
