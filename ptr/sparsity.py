@@ -207,8 +207,11 @@ class _Analysis:
         name = eqn.primitive.name
         avals = [v.aval for v in eqn.outvars]
         rule = _CALLS.get(name)
-        if rule is None and all(i.deps is None for i in ins):
-            return [_Info(None, k) for k in self.fold(eqn, ins, avals)]
+        if all(i.deps is None for i in ins):
+            known = self.fold(eqn, ins, avals)
+            if rule is None or any(k is not None for k in known):
+                return [_Info(None, k) for k in known]
+            # a sub-program with some inputs unknown: it may still know some outputs
         if rule is None:
             rule = _RULES.get(name)
         if rule is None:

@@ -187,3 +187,12 @@ def test_more_data_movements(kind: str) -> None:
         "max": ([[0, 1, 2, 3, 4]], [[0, 1, 2, 3, 4]]),
     }[kind]
     assert (_rows(pat.jacobian), _rows(pat.curvature)) == expected
+
+
+def test_a_table_computed_by_a_loop_is_folded_into_exact_indices() -> None:
+    def fn(z, c):
+        table = jax.lax.fori_loop(0, 3, lambda i, t: t.at[i].set(2 - i), jnp.zeros(3, int))  # [2, 1, 0]
+        return z[table[0]] + z[table[2]] * c["a"]
+
+    pat = _analyze(fn, 4, {"a": 1.5})
+    assert _rows(pat.jacobian) == [[0, 2]]
