@@ -165,15 +165,18 @@ class Solver:
         self.scaling: AffineScaling = make_scaling(problem, guess)
         jitted = make_model(problem, self.scaling, self.settings.rk4_substeps)
         self._model = jitted.lower(*self._model_args(guess, constants)).compile()
+        t_structure = time.perf_counter()
         #: The columns each linearization can use and is not affine in (:mod:`ptr.structure`).
         self.structure: Structure = problem_structure(problem, self.settings.rk4_substeps)
+        t_structure = time.perf_counter() - t_structure
         self._hessian, curvature_columns = self._compile_curvature(guess, constants, self.structure)
         t1 = time.perf_counter()
         self.subproblem = Subproblem(problem, self.scaling, self.settings,
                                      self.structure if self.settings.sparse_jacobians else None, curvature_columns)
         self.subproblem.compile()
         t2 = time.perf_counter()
-        self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1}
+        #: Seconds: ``jit`` everything before the subproblem (``structure``, the analysis, included), ``cvxpy`` it.
+        self.compile_times = {"jit": t1 - t0, "cvxpy": t2 - t1, "structure": t_structure}
 
     # -- build ------------------------------------------------------------
     def _compile_curvature(self, guess: Guess, constants: Mapping[str, Any], structure: Structure):
