@@ -119,7 +119,7 @@ def _models(solver: ptr.Solver, count: int = 3) -> list:
     for _ in range(count):
         point = ptr.Guess(*solver.scaling.from_scaled(*(rng.uniform(-1.0, 1.0, s) for s in shapes)))
         if pb.time_mode is ptr.TimeMode.FIXED:
-            point = dataclasses.replace(point, s=np.full(pb.N, pb.final_time / pb.N))
+            point = point._replace(s=np.full(pb.N, pb.final_time / pb.N))
         perturbed = {k: (v + rng.normal(0.0, 1.0, np.shape(v)) * np.maximum(1.0, np.abs(v))
                          if np.issubdtype(np.asarray(v).dtype, np.floating) else v) for k, v in constants.items()}
         models.append(solver.model(point, perturbed))
