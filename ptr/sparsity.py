@@ -359,8 +359,7 @@ class _Analysis:
         other way round."""
         a, b = ins
         shapes = [_shape(v.aval) for v in eqn.invars]
-        params = dict(eqn.params, preferred_element_type=jnp.float64)
-        prim = eqn.primitive
+        dims = eqn.params["dimension_numbers"]
 
         def nonzero(i: _Info, shape: tuple[int, ...]) -> np.ndarray:
             if i.deps is None and i.known is not None:
@@ -370,11 +369,11 @@ class _Analysis:
         def channels(i: _Info, shape: tuple[int, ...]) -> np.ndarray:
             return np.moveaxis(self.full(i, shape).reshape(*shape, 3 * self.width), -1, 0).astype(np.float64)
 
-        def left(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # x batched
-            return np.asarray(jax.vmap(lambda xx: prim.bind(xx, y, **params))(x))
+        def left(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # x with a leading batch axis
+            return _dot_general(x, y, dims, 0)
 
-        def right(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # y batched
-            return np.asarray(jax.vmap(lambda yy: prim.bind(x, yy, **params))(y))
+        def right(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # y with a leading batch axis
+            return _dot_general(x, y, dims, 1)
 
         out_shape = _shape(eqn.outvars[0].aval)
         total = np.zeros((3 * self.width, *out_shape))
@@ -538,6 +537,22 @@ _NONLINEAR = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh
 _CONSTANT = ("sign", "floor", "ceil", "round", "is_finite", "eq", "ne", "lt", "le", "gt", "ge", "and", "or", "not",
              "xor", "stop_gradient", "population_count", "clz", "shift_left", "shift_right_logical",
              "shift_right_arithmetic", "nextafter")
+
+
+def _dot_general(x: np.ndarray, y: np.ndarray, dims: Any, lead: int) -> np.ndarray:
+    """``lax.dot_general(x, y, dims)`` in NumPy, with a leading batch axis on
+    ``x`` (``lead`` 0) or ``y`` (1) carried to the front of the result."""
+    (xc, yc), (xb, yb) = dims
+    rank_x, rank_y = x.ndim - (lead == 0), y.ndim - (lead == 1)
+    letters = iter("abcdefghijklmnopqrstuvwxy")
+    xs = [next(letters) for _ in range(rank_x)]
+    shared = dict(zip(yc, (xs[i] for i in xc), strict=True)) | dict(zip(yb, (xs[i] for i in xb), strict=True))
+    ys = [shared[j] if j in shared else next(letters) for j in range(rank_y)]
+    out = [xs[i] for i in xb] + [xs[i] for i in range(rank_x) if i not in xc and i not in xb]
+    out += [ys[j] for j in range(rank_y) if j not in yc and j not in yb]
+    sx = ("z" if lead == 0 else "") + "".join(xs)
+    sy = ("z" if lead == 1 else "") + "".join(ys)
+    return np.einsum(f"{sx},{sy}->z{''.join(out)}", x, y)
 
 
 def _reshape(a: _Analysis, eqn: Any, ins: list[_Info]) -> list[_Info]:

@@ -196,3 +196,15 @@ def test_a_table_computed_by_a_loop_is_folded_into_exact_indices() -> None:
 
     pat = _analyze(fn, 4, {"a": 1.5})
     assert _rows(pat.jacobian) == [[0, 2]]
+
+
+def test_a_batched_contraction_keeps_each_batch_apart() -> None:
+    A = jnp.array([[[1.0, 0.0, 2.0], [0.0, 0.0, 1.0]], [[0.0, 3.0, 0.0], [1.0, 1.0, 0.0]]])  # [batch, i, j]
+
+    def fn(z, c):
+        Z = z[:6].reshape(2, 3)
+        return jnp.concatenate([jnp.einsum("bij,bj->bi", A, Z).reshape(-1), jnp.einsum("bj,bj->b", Z, Z)])
+
+    pat = _analyze(fn, 7)
+    assert _rows(pat.jacobian) == [[0, 2], [2], [4], [3, 4], [0, 1, 2], [3, 4, 5]]
+    assert _rows(pat.curvature) == [[], [], [], [], [0, 1, 2], [3, 4, 5]]
