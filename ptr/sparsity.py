@@ -237,8 +237,14 @@ class _Analysis:
             return none
         if sum(int(np.prod(_shape(a), dtype=int)) for a in avals) > FOLD_LIMIT:
             return none
+        values = [i.known for i in ins]
+        quick = _NUMPY_FOLDS.get(eqn.primitive.name)
+        if quick is not None and len(avals) == 1:
+            out = quick(eqn.params, avals[0], *values)
+            if out is not None:
+                return [np.asarray(out, dtype=avals[0].dtype)]
         try:
-            out = eqn.primitive.bind(*[i.known for i in ins], **eqn.params)
+            out = eqn.primitive.bind(*values, **eqn.params)
         except Exception:  # a primitive that cannot run here: its value stays unknown
             return none
         outs = out if eqn.primitive.multiple_results else [out]
@@ -649,6 +655,56 @@ def _identity_multi(a: _Analysis, eqn: Any, ins: list[_Info]) -> list[_Info]:
     return list(ins)
 
 
+def _np_broadcast(params: Mapping[str, Any], aval: Any, x: np.ndarray) -> np.ndarray:
+    view = [1] * len(aval.shape)
+    for i, dim in enumerate(params["broadcast_dimensions"]):
+        view[dim] = x.shape[i]
+    return np.broadcast_to(x.reshape(view), aval.shape)
+
+
+def _np_iota(params: Mapping[str, Any], aval: Any) -> np.ndarray:
+    shape, dim = tuple(params["shape"]), params["dimension"]
+    view = [1] * len(shape)
+    view[dim] = shape[dim]
+    return np.broadcast_to(np.arange(shape[dim]).reshape(view), shape)
+
+
+def _np_float(fn: Callable[..., np.ndarray]) -> Callable[..., np.ndarray | None]:
+    """``fn`` for floating-point values only (integer division and overflow are XLA's)."""
+    def run(params: Mapping[str, Any], aval: Any, *xs: np.ndarray) -> np.ndarray | None:
+        if not all(np.issubdtype(x.dtype, np.floating) for x in xs):
+            return None
+        with np.errstate(all="ignore"):
+            return fn(*xs)
+
+    return run
+
+
+#: Folds done in NumPy (no XLA compile per shape); the rest by ``primitive.bind``.
+_NUMPY_FOLDS: dict[str, Callable[..., np.ndarray | None]] = {
+    "broadcast_in_dim": lambda p, aval, x, *dyn: None if dyn else _np_broadcast(p, aval, x),
+    "convert_element_type": lambda p, aval, x: x.astype(aval.dtype),
+    "iota": lambda p, aval: _np_iota(p, aval),
+    "reshape": lambda p, aval, x, *dyn: None if dyn or p.get("dimensions") is not None else x.reshape(aval.shape),
+    "squeeze": lambda p, aval, x: x.reshape(aval.shape),
+    "transpose": lambda p, aval, x: np.transpose(x, p["permutation"]),
+    "select_n": lambda p, aval, pred, *cases: np.choose(np.broadcast_to(pred.astype(int), aval.shape),
+                                                        [np.broadcast_to(c, aval.shape) for c in cases]),
+    "concatenate": lambda p, aval, *xs: np.concatenate(xs, axis=p["dimension"]),
+    "add": _np_float(np.add),
+    "sub": _np_float(np.subtract),
+    "mul": _np_float(np.multiply),
+    "div": _np_float(np.divide),
+    "neg": _np_float(np.negative),
+    "integer_pow": lambda p, aval, x: _np_float(lambda v: v ** p["y"])(p, aval, x),
+    "lt": lambda p, aval, a, b: np.less(a, b),
+    "le": lambda p, aval, a, b: np.less_equal(a, b),
+    "gt": lambda p, aval, a, b: np.greater(a, b),
+    "ge": lambda p, aval, a, b: np.greater_equal(a, b),
+    "eq": lambda p, aval, a, b: np.equal(a, b),
+    "ne": lambda p, aval, a, b: np.not_equal(a, b),
+}
+
 _Rule = Callable[[_Analysis, Any, list[_Info]], list[_Info]]
 _RULES: dict[str, _Rule] = {}
 for _name in _LINEAR:
@@ -669,7 +725,8 @@ _RULES.update({
     "squeeze": _squeeze,
     "transpose": _transpose,
     "concatenate": _concatenate,
-    "stack": lambda a, e, i: a.move(e, i, range(len(i))),
+    "stack": lambda a, e, i: [_Info(np.stack([a.full(x, _shape(v.aval)) for x, v in zip(i, e.invars, strict=True)],
+                                             axis=e.params["axis"]), None)],
     "split": _split,
     "rev": lambda a, e, i: a.move(e, i, [0]),
     "pad": lambda a, e, i: a.move(e, i, [0, 1]),
