@@ -349,7 +349,9 @@ def ugv_spec(scenario=None, transcription: UgvTranscription | None = None, guess
     law = recovery_law(sc.uav)
     layout = ugv_mod.window_layout(sc, law)
     M, MR = tr.between_nodes, tr.rendezvous_points
-    pb = ugv_mod.ugv_problem(sc, law, layout, between_nodes=M)
+    # The final heading as a boundary value (the guess's whole turns): this NLP takes the plugin's
+    # boundary values, not its non-convex constraints, so "modulo" would leave the heading free.
+    pb = ugv_mod.ugv_problem(sc, law, layout, between_nodes=M, final_heading="turns")
     N, L_wb, v_max = sc.N, sc.ugv_wheelbase, sc.ugv_v_max
     guess = guess if guess is not None else pb.guess({})
     plugin_guess = ugv_mod.ugv_guess(sc, layout)
