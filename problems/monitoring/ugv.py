@@ -210,11 +210,10 @@ def keep_out_chords(guess: ptr.Guess, v_max: float, lo: int = 8, hi: int = 64) -
     return int(min(max(math.ceil(longest / PIECE_LENGTH), lo), hi))
 
 
-def final_heading_constraints(theta_f: float, N: int) -> tuple[ptr.NonconvexConstraint, ...]:
-    """The final heading of (26) up to whole turns: ``sin(theta_N - theta_f)
-    = 0`` at the final node, with ``cos(theta_N - theta_f) >= 0`` to exclude
-    the reversed heading, in place of the boundary value ``theta_N =
-    theta_f``.
+def final_heading_constraint(theta_f: float, N: int) -> ptr.NonconvexConstraint:
+    """The final heading of (26) up to whole turns: ``(cos theta_N, sin theta_N)
+    = (cos theta_f, sin theta_f)`` at the final node, an equality PTR
+    linearizes, in place of the boundary value ``theta_N = theta_f``.
 
     A heading is an angle, but the bicycle's state (18) integrates it without
     wrapping, so a boundary value fixes the number of whole turns the plan
@@ -222,26 +221,21 @@ def final_heading_constraints(theta_f: float, N: int) -> tuple[ptr.NonconvexCons
     the boundary value (a loop its steps made around a window) has to unwind
     it on its last interval, and stalls with the virtual control there
     (scattered list 1042 of ``benchmarks.clustering``: 390 iterations,
-    stalled, with a 2.3 km defect on the last interval).
+    stalled, with a 2.3 km defect on the last interval; converged with this).
 
-    The sine rather than the pair ``(cos, sin)``: its linearization about a
-    heading near ``theta_f`` errs only at third order (``sin'' = 0`` there),
-    where the cosine's errs at second, which the merit function charges
-    every step near the solution. The cosine's row is then an inequality
-    far from active.
+    The pair rather than ``sin(theta_N - theta_f) = 0`` with ``cos >= 0``,
+    whose linearization errs only at third order at the solution: with that
+    form scattered list 1042 kept its 0.19 defect for 500 iterations. Not
+    examined further; likely, the sine's linearization pulls a heading near
+    ``theta_f + pi`` towards the reversed heading, where the cosine's row
+    has no slope to push it back, while the pair's points at the nearest
+    ``theta_f + 2 pi k`` from everywhere but the reversed heading itself."""
+    cos_f, sin_f = math.cos(theta_f), math.sin(theta_f)
 
-    Two constraints (a :class:`ptr.NonconvexConstraint` has one kind):
-    ``final_heading``, the equality, and ``final_heading_ahead``,
-    ``-cos(theta_N - theta_f) <= 0``."""
+    def fn(x, u, p, c):
+        return jnp.array([jnp.cos(x[2]) - cos_f, jnp.sin(x[2]) - sin_f])
 
-    def along(x, u, p, c):
-        return jnp.sin(x[2] - theta_f)
-
-    def ahead(x, u, p, c):
-        return -jnp.cos(x[2] - theta_f)
-
-    return (ptr.NonconvexConstraint(name="final_heading", fn=along, nodes=[N], kind=ptr.ConstraintKind.EQUALITY),
-            ptr.NonconvexConstraint(name="final_heading_ahead", fn=ahead, nodes=[N]))
+    return ptr.NonconvexConstraint(name="final_heading", fn=fn, nodes=[N], kind=ptr.ConstraintKind.EQUALITY)
 
 
 def ugv_problem(
@@ -435,7 +429,7 @@ def ugv_problem(
     theta_f = float(driven.final_heading)
     terminal: tuple[ptr.NonconvexConstraint, ...] = ()
     if final_heading == "modulo":
-        terminal, theta_f = final_heading_constraints(theta_f, N), math.nan
+        terminal, theta_f = (final_heading_constraint(theta_f, N),), math.nan
     return ptr.Problem(
         name="ugv",
         nx=4,

@@ -16,7 +16,7 @@ from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.ugv import (
     UGV_SETTINGS,
-    final_heading_constraints,
+    final_heading_constraint,
     launch_flight_bound,
     obstacle_margin,
     rendezvous_points,
@@ -230,31 +230,26 @@ def test_windows_last_long_enough_for_a_launch_and_the_recovery(scenario, law) -
 
 
 def test_the_final_heading_holds_up_to_whole_turns(scenario, law) -> None:
-    """(26)'s final heading is an angle: the default constraints are met at
-    ``theta_f + 2 pi k`` for every ``k`` and nowhere else (the reversed
-    heading, where the sine vanishes too, violates the second), the boundary
-    value leaves the heading free; ``final_heading="turns"`` keeps the former
+    """(26)'s final heading is an angle: the default constraint is met at
+    ``theta_f + 2 pi k`` for every ``k`` and nowhere else, the boundary value
+    leaves the heading free; ``final_heading="turns"`` keeps the former
     boundary value (the guess's unwrapped heading)."""
-    along, ahead = final_heading_constraints(0.7, 30)
-    assert list(along.nodes) == [30] and along.kind is ptr.ConstraintKind.EQUALITY
-    assert list(ahead.nodes) == [30] and ahead.kind is ptr.ConstraintKind.INEQUALITY
+    con = final_heading_constraint(0.7, 30)
+    assert list(con.nodes) == [30] and con.kind is ptr.ConstraintKind.EQUALITY
 
-    def values(theta: float) -> tuple[float, float]:
-        x = np.array([0.0, 0.0, theta, 0.0])
-        return float(along.fn(x, np.zeros(2), None, {})), float(ahead.fn(x, np.zeros(2), None, {}))
+    def residual(theta: float) -> float:
+        return float(np.max(np.abs(np.asarray(con.fn(np.array([0.0, 0.0, theta, 0.0]), np.zeros(2), None, {})))))
 
     for k in (-2, -1, 0, 1, 3):
-        eq, ineq = values(0.7 + 2 * math.pi * k)
-        assert abs(eq) <= 1e-12 and ineq == pytest.approx(-1.0)
-    for off in (0.3, -1.0, math.pi, 2 * math.pi - 0.2, -math.pi + 0.1):
-        eq, ineq = values(0.7 + off)
-        assert abs(eq) >= 0.09 or ineq >= 0.99, off  # the step off the heading, or reversed
+        assert residual(0.7 + 2 * math.pi * k) <= 1e-12
+    for off in (0.3, -1.0, math.pi, 2 * math.pi - 0.2):  # the chord between the headings, in the max norm
+        assert residual(0.7 + off) >= 2 * abs(math.sin(off / 2)) / math.sqrt(2) - 1e-12 > 0.1
     layout = window_layout(scenario, law)
     default = ugv_problem(scenario, law, layout)
     assert np.isnan(default.final_state[2]) and np.all(np.isfinite(default.final_state[[0, 1, 3]]))
-    assert [c.name for c in default.nonconvex_constraints[-2:]] == ["final_heading", "final_heading_ahead"]
+    assert default.nonconvex_constraints[-1].name == "final_heading"
     turns = ugv_problem(scenario, law, layout, final_heading="turns")
     assert math.remainder(turns.final_state[2] - scenario.ugv_final[2], 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
-    assert not [c.name for c in turns.nonconvex_constraints if c.name.startswith("final_heading")]
+    assert "final_heading" not in [c.name for c in turns.nonconvex_constraints]
     with pytest.raises(ValueError, match="final_heading must be 'modulo' or 'turns', not 'free'"):
         ugv_problem(scenario, law, layout, final_heading="free")
