@@ -108,7 +108,7 @@ class TrustRegion:
             changing ``t_f`` by the fraction ``r`` of the reference's adds
             ``w_tr * final_time * N * r^2`` (the dilation term's charge for
             the same change spread evenly), and moving time between
-            intervals costs nothing extra (0: none; 10, the default, is
+            intervals costs nothing extra (0: none; 3, the default, is
             the measured choice: docs/ptr.md, "Why this rule").
     """
 
@@ -123,7 +123,7 @@ class TrustRegion:
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
     dilation: float = 0.0
-    final_time: float = 10.0
+    final_time: float = 3.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):

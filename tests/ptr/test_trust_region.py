@@ -264,8 +264,8 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
     of its own (``dilation = final_time = 0``) PTR takes that step and stops
     STALLED at an infeasible stationary point of the l1 merit (the virtual
     control in use). The final time's rank-one term (the default,
-    ``final_time = 10``) or the per-interval dilation term (``dilation =
-    10``) each lead it to the certified optimum. Fixed-time problems are
+    ``final_time = 3``, and 10) or the per-interval dilation term
+    (``dilation = 10``) each lead it to the certified optimum. Fixed-time problems are
     unaffected (both terms weigh the dilation only)."""
     from problems.zoo import by_name
 
@@ -273,17 +273,18 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
         return dataclasses.replace(settings, trust_region=dataclasses.replace(
             settings.trust_region, dilation=dilation, final_time=final_time))
 
-    assert ptr.TrustRegion().dilation == 0.0 and ptr.TrustRegion().final_time == 10.0
+    assert ptr.TrustRegion().dilation == 0.0 and ptr.TrustRegion().final_time == 3.0
     case = by_name("double_integrator_+0.5_+2")
     solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
     without = solver.solve(settings=with_terms(solver.settings, 0.0, 0.0))
     assert without.status is ptr.Status.STALLED
     assert without.history[-1].vc > solver.settings.tol_virtual
-    runs = {terms: solver.solve(settings=with_terms(solver.settings, *terms)) for terms in ((0.0, 10.0), (10.0, 0.0))}
+    runs = {terms: solver.solve(settings=with_terms(solver.settings, *terms))
+            for terms in ((0.0, 3.0), (0.0, 10.0), (10.0, 0.0))}
     for terms, on in runs.items():
         assert on.converged, (terms, on.message)
         assert case.relative_error(on.cost) < 1e-6, terms
-    assert [r.cost for r in solver.solve().history] == [r.cost for r in runs[0.0, 10.0].history]
+    assert [r.cost for r in solver.solve().history] == [r.cost for r in runs[0.0, 3.0].history]
     fixed = by_name("lq_oscillator_min_energy")
     fixed_solver = ptr.Solver(fixed.problem(), ptr.Settings(verbose=False))
     off = fixed_solver.solve(settings=with_terms(fixed_solver.settings, 0.0, 0.0))
