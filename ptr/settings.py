@@ -108,8 +108,9 @@ class TrustRegion:
             changing ``t_f`` by the fraction ``r`` of the reference's adds
             ``w_tr * final_time * N * r^2`` (the dilation term's charge for
             the same change spread evenly), and moving time between
-            intervals costs nothing extra (0: none; 3, the default, is
-            the measured choice: docs/ptr.md, "Why this rule").
+            intervals costs nothing extra (0, the default: none; 3 or 10
+            help minimum-time problems from crude guesses, and both fail
+            on others: docs/ptr.md, "Why this rule").
     """
 
     w_tr: float = 1e-2
@@ -123,7 +124,7 @@ class TrustRegion:
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
     dilation: float = 0.0
-    final_time: float = 3.0
+    final_time: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, TrustMetric):

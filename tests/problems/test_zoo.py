@@ -28,6 +28,9 @@ FEASIBILITY = 1e-6  # relative to each bound's size
 
 #: Zoo cases the shipped core does not solve from ``ptr.Settings()``, and how.
 KNOWN_FAILURES: dict[str, str] = {
+    "double_integrator_+0.5_+2": (
+        "the first step collapses t_f to its lower bound with the virtual control absorbing the defect; "
+        "STALLED there (an infeasible stationary point of the l1 merit); converges with curvature=False"),
     "parallel_parking": (
         "the guess is at rest (v = 0), where the linearization cannot move the car sideways; "
         "STALLED with the lateral defect in the virtual control"),

@@ -263,9 +263,9 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
     offers a final time at its lower bound. Without a trust term of the time
     of its own (``dilation = final_time = 0``) PTR takes that step and stops
     STALLED at an infeasible stationary point of the l1 merit (the virtual
-    control in use). The final time's rank-one term (the default,
-    ``final_time = 3``, and 10) or the per-interval dilation term
-    (``dilation = 10``) each lead it to the certified optimum. Fixed-time problems are
+    control in use); that is the default (both terms off). The final time's
+    rank-one term (``final_time = 3`` or 10) or the per-interval dilation
+    term (``dilation = 10``) each lead it to the certified optimum. Fixed-time problems are
     unaffected (both terms weigh the dilation only)."""
     from problems.zoo import by_name
 
@@ -273,7 +273,7 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
         return dataclasses.replace(settings, trust_region=dataclasses.replace(
             settings.trust_region, dilation=dilation, final_time=final_time))
 
-    assert ptr.TrustRegion().dilation == 0.0 and ptr.TrustRegion().final_time == 3.0
+    assert ptr.TrustRegion().dilation == 0.0 and ptr.TrustRegion().final_time == 0.0
     case = by_name("double_integrator_+0.5_+2")
     solver = ptr.Solver(case.problem(), ptr.Settings(verbose=False))
     without = solver.solve(settings=with_terms(solver.settings, 0.0, 0.0))
@@ -284,7 +284,7 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
     for terms, on in runs.items():
         assert on.converged, (terms, on.message)
         assert case.relative_error(on.cost) < 1e-6, terms
-    assert [r.cost for r in solver.solve().history] == [r.cost for r in runs[0.0, 3.0].history]
+    assert [r.cost for r in solver.solve().history] == [r.cost for r in without.history]
     fixed = by_name("lq_oscillator_min_energy")
     fixed_solver = ptr.Solver(fixed.problem(), ptr.Settings(verbose=False))
     off = fixed_solver.solve(settings=with_terms(fixed_solver.settings, 0.0, 0.0))
