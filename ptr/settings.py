@@ -108,7 +108,8 @@ class TrustRegion:
             changing ``t_f`` by the fraction ``r`` of the reference's adds
             ``w_tr * final_time * N * r^2`` (the dilation term's charge for
             the same change spread evenly), and moving time between
-            intervals costs nothing extra (0, the default: none; 3 or 10
+            intervals costs nothing extra. The term is in the subproblem
+            only when the Solver is built with a weight > 0 (0, the default: none; 3 or 10
             help minimum-time problems from crude guesses, and both fail
             on others: docs/ptr.md, "Why this rule").
     """

@@ -264,6 +264,13 @@ class Solver:
                     f"Solver.solve(settings=...): {name} = {getattr(settings, name)!r} differs from the "
                     f"{getattr(self.settings, name)!r} the solver was compiled with; build a new Solver for it"
                 )
+        if (self.problem.time_mode is not TimeMode.FIXED and settings.trust_region.final_time > 0
+                and not self.subproblem.final_time_term):
+            raise ValueError(
+                f"Solver.solve(settings=...): TrustRegion.final_time = {settings.trust_region.final_time!r} needs "
+                "the term in the subproblem, and the solver was built with final_time = 0; build a new Solver "
+                "with it (any weight > 0 can then be set per solve)"
+            )
         t_start = time.perf_counter()
         values = self.problem.constant_values(constants)
         log = IterationLog(self.problem.name, settings.verbose if verbose is None else verbose, stream)

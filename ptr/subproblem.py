@@ -245,7 +245,10 @@ class Subproblem:
         self.Xw_ref = cp.Parameter((N + 1, nx), name="x_hat_ref_w")
         self.Uw_ref = cp.Parameter((N + 1, nu), name="u_hat_ref_w")
         self.sw_ref = cp.Parameter(N, name="s_hat_ref_w")
-        # The final time's rank-one trust term (TrustRegion.final_time).
+        # The final time's rank-one trust term (TrustRegion.final_time), only
+        # when the solver is built with it: a term of weight 0 would still
+        # change Clarabel's problem, and its rounding, for every other solve.
+        self.final_time_term = problem.time_mode is not TimeMode.FIXED and settings.trust_region.final_time > 0
         self.sqrt_w_T = cp.Parameter(nonneg=True, name="sqrt_w_T", value=0.0)
         self.Tw_ref = cp.Parameter(name="T_hat_ref_w", value=0.0)
         self.pw_ref = cp.Parameter(n_p, name="p_hat_ref_w") if n_p else None
@@ -459,7 +462,8 @@ class Subproblem:
         ]
         if problem.time_mode is not TimeMode.FIXED:
             tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_s, self.sh) - self.sw_ref))
-            tr_terms.append(cp.square(self.sqrt_w_T * cp.sum(self.sh) - self.Tw_ref))
+            if self.final_time_term:
+                tr_terms.append(cp.square(self.sqrt_w_T * cp.sum(self.sh) - self.Tw_ref))
         if n_p:
             tr_terms.append(cp.sum_squares(cp.multiply(self.sqrt_w_p, self.ph) - self.pw_ref))
         self.tr_expr = sum(tr_terms[1:], tr_terms[0])

@@ -279,8 +279,11 @@ def test_the_final_time_terms_keep_the_first_steps_from_collapsing_it() -> None:
     without = solver.solve(settings=with_terms(solver.settings, 0.0, 0.0))
     assert without.status is ptr.Status.STALLED
     assert without.history[-1].vc > solver.settings.tol_virtual
-    runs = {terms: solver.solve(settings=with_terms(solver.settings, *terms))
-            for terms in ((0.0, 3.0), (0.0, 10.0), (10.0, 0.0))}
+    with pytest.raises(ValueError, match=r"TrustRegion.final_time = 3.0 needs the term in the subproblem"):
+        solver.solve(settings=with_terms(solver.settings, 0.0, 3.0))  # built without the term
+    timed = ptr.Solver(case.problem(), with_terms(ptr.Settings(verbose=False), 0.0, 3.0))
+    runs = {(0.0, 3.0): timed.solve(), (0.0, 10.0): timed.solve(settings=with_terms(timed.settings, 0.0, 10.0)),
+            (10.0, 0.0): solver.solve(settings=with_terms(solver.settings, 10.0, 0.0))}
     for terms, on in runs.items():
         assert on.converged, (terms, on.message)
         assert case.relative_error(on.cost) < 1e-6, terms
