@@ -264,7 +264,7 @@ class Solver:
                     f"Solver.solve(settings=...): {name} = {getattr(settings, name)!r} differs from the "
                     f"{getattr(self.settings, name)!r} the solver was compiled with; build a new Solver for it"
                 )
-        if (self.problem.time_mode is not TimeMode.FIXED and settings.trust_region.final_time > 0
+        if (settings.trust_region.final_time > 0 and self.problem.time_mode is not TimeMode.FIXED
                 and not self.subproblem.final_time_term):
             raise ValueError(
                 f"Solver.solve(settings=...): TrustRegion.final_time = {settings.trust_region.final_time!r} needs "
@@ -316,7 +316,7 @@ class Solver:
                 metric = with_dilation_term(metric or tuple(np.ones(np.shape(r)) for r in state.ref_h),
                                             state.ref.s, self.scaling.s_scale, rule.dilation)
             final_time = (final_time_weight(state.ref.s, self.scaling.s_scale, rule.final_time)
-                          if rule.final_time > 0 and self.problem.time_mode is not TimeMode.FIXED else 0.0)
+                          if sub.final_time_term else 0.0)
         with timer("update"):
             try:
                 weights = {"w_tr": state.cost_scale * state.w_tr, "w_vc": state.cost_scale * settings.w_vc,
