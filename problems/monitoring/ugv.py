@@ -220,7 +220,7 @@ def final_heading_constraint(theta_f: float, N: int) -> ptr.NonconvexConstraint:
     makes. PTR cannot change that number: a plan that winds once more than
     the boundary value (a loop its steps made around a window) has to unwind
     it on its last interval, and stalls with the virtual control there
-    (scattered list 1042 of ``benchmarks.clustering``: 390 iterations,
+    (scattered list 1042 of ``benchmarks.clustering``: 402 iterations,
     stalled, with a 2.3 km defect on the last interval; converged with this).
 
     The pair rather than ``sin(theta_N - theta_f) = 0`` with ``cos >= 0``,
