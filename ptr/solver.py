@@ -108,6 +108,11 @@ class PTRState(NamedTuple):
             part, a linearization outside its analyzed structure).
         recent: ``(cost, infeas)`` of the references before this one, latest
             first, at most ``TrustRegion.memory`` (the non-monotone test's).
+        hessian: ``(intervals, nodes)``, the factors of the convexified
+            Hessian blocks of the Lagrangian at the reference with its
+            multipliers (unscaled by ``curvature_weight``), once computed: kept
+            after a refused step, whose successor has the same reference and
+            multipliers (``None``: computed when needed).
     """
 
     ref: Guess
@@ -127,6 +132,7 @@ class PTRState(NamedTuple):
     stop: tuple[Status, str] | None = None
     curvature_weight: float = 1.0
     recent: tuple[tuple[float, Infeasibility], ...] = ()
+    hessian: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class _Trial(NamedTuple):
@@ -309,7 +315,10 @@ class Solver:
         rule, sub = settings.trust_region, self.subproblem
         timer = _Timer()
         with timer("discretize"):
-            curvature = self._curvature(state, constants)
+            hessian = state.hessian
+            if hessian is None:
+                hessian = self._hessian_at(state.ref, state.multipliers, constants)
+            curvature = self._curvature(state, hessian)
             metric = (dynamics_metric(self.problem, state.model.dyn_coeff)
                       if rule.metric is TrustMetric.DYNAMICS else None)
             if rule.dilation > 0 and self.problem.time_mode is not TimeMode.FIXED:
@@ -384,7 +393,8 @@ class Solver:
         if trial.problem:
             state = state._replace(failures=state.failures + 1, last_issue=trial.problem)
         if not accepted:
-            return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa), record
+            return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa,
+                                  hessian=hessian), record
         recent = ((state.cost, state.infeas), *state.recent)[:rule.memory] if state.trusted else ()
         return PTRState(
             recent=recent,
@@ -451,15 +461,24 @@ class Solver:
         )
 
     # -- pieces of a step ----------------------------------------------------
-    def _curvature(self, state: PTRState, constants: Mapping[str, np.ndarray]) -> dict[str, np.ndarray] | None:
-        """The factored, convexified Hessian blocks at the reference (none before any multipliers)."""
-        if self._hessian is None or state.multipliers is None:
+    def _hessian_at(self, point: Guess, multipliers: Multipliers | None,
+                    constants: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(intervals, nodes)``: the factors of the convexified Hessian blocks
+        at ``point`` with ``multipliers`` (none before any multipliers)."""
+        if self._hessian is None or multipliers is None:
             return None
-        H = self._hessian(*self._model_args(state.ref, constants), state.multipliers)
-        root = np.sqrt(state.curvature_weight)
+        H = self._hessian(*self._model_args(point, constants), multipliers)
         free_i, free_n = self._curvature_free
-        return {"intervals": root * psd_factor(np.asarray(H.interval) * free_i),
-                "nodes": root * psd_factor(np.asarray(H.node) * free_n)}
+        return psd_factor(np.asarray(H.interval) * free_i), psd_factor(np.asarray(H.node) * free_n)
+
+    @staticmethod
+    def _curvature(state: PTRState, hessian: tuple[np.ndarray, np.ndarray] | None) -> dict[str, np.ndarray] | None:
+        """The curvature term's factors at the reference, scaled by the rule's
+        curvature weight (none before any multipliers)."""
+        if hessian is None:
+            return None
+        root = np.sqrt(state.curvature_weight)
+        return {"intervals": root * hessian[0], "nodes": root * hessian[1]}
 
     def _evaluate_trial(self, sol: SubproblemSolution, constants: Mapping[str, np.ndarray]) -> _Trial:
         """The nonlinear functions at a subproblem's solution."""

@@ -328,3 +328,34 @@ def test_repeated_solves_of_one_solver_give_the_same_answer() -> None:
     assert first.iterations == second.iterations
     np.testing.assert_array_equal(first.X, second.X)
     np.testing.assert_array_equal(first.U, second.U)
+
+
+def test_a_refused_step_reuses_the_references_hessian() -> None:
+    """The Hessian of the Lagrangian is evaluated once per reference: a
+    refused step's successor has the same reference and multipliers, so it
+    takes the blocks already factored, and the solve is the same to the bit
+    as one that evaluates them again."""
+    from problems import zoo
+
+    solver = ptr.Solver(zoo.by_name("orbit_raising").problem(), ptr.Settings(verbose=False))
+    compiled, calls = solver._hessian, []
+
+    def counted(*args):
+        calls.append(args)
+        return compiled(*args)
+
+    solver._hessian = counted
+    reused = solver.solve()
+    n_reused = len(calls)
+    step = solver.step
+    solver.step = lambda state, *rest: step(state._replace(hessian=None), *rest)  # no reuse
+    calls.clear()
+    again = solver.solve()
+    accepted = [h.accepted for h in reused.history]
+    assert not all(accepted[:-1])  # a refused step, with a successor, is in the test
+    # A Hessian for every iteration after an accepted one, and none after a refused one.
+    assert n_reused == sum(accepted[:-1]) < len(calls)
+    assert again.iterations == reused.iterations
+    np.testing.assert_array_equal(again.X, reused.X)
+    np.testing.assert_array_equal(again.U, reused.U)
+    np.testing.assert_array_equal(again.s, reused.s)
