@@ -518,7 +518,7 @@ class Subproblem:
             self.rows.bind(param_prog.var_id_to_col, param_prog.x.size)
             self._var_cols = dict(param_prog.var_id_to_col)
             try:
-                self._clarabel_settings = CLARABEL.parse_solver_opts(False, dict(self.settings.solver_options))
+                self._clarabel_settings = CLARABEL.parse_solver_opts(False, self.settings.backend_options())
             except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
                 raise ValueError(f"Settings.solver_options: {err}") from None
 
@@ -826,7 +826,7 @@ class Subproblem:
             keep = self._kept
         else:
             data, chain, inverse_data = self.cvx.get_problem_data(
-                ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
+                ConvexSolver.CLARABEL.value, solver_opts=self.settings.backend_options())
             dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
             A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
             P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
@@ -902,7 +902,7 @@ class Subproblem:
         # No warm start by default: CVXPY would reuse the backend's solver
         # object across calls, and repeated solves of one compiled Solver then
         # give different answers (seen on the UGV and a quadrotor problem).
-        opts: dict[str, Any] = {"warm_start": False, **self.settings.solver_options}
+        opts: dict[str, Any] = {"warm_start": False, **self.settings.backend_options()}
         try:
             with warnings.catch_warnings():
                 # CVXPY warns about inaccurate solutions; the status map below

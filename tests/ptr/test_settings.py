@@ -63,3 +63,40 @@ def _problem(**kw: object) -> ptr.Problem:
 def test_problem_rejects_bad_definitions(kw: dict, pattern: str) -> None:
     with pytest.raises(ValueError, match=pattern):
         _problem(**kw)
+
+
+def test_backend_options_are_ptrs_defaults_under_the_users() -> None:
+    """Clarabel gets ptr's defaults (no iterative refinement), each of which
+    ``solver_options`` can override; another backend gets none of them."""
+    from ptr.settings import BACKEND_DEFAULTS
+
+    assert ptr.Settings().backend_options() == {"iterative_refinement_enable": False}
+    mine = ptr.Settings(solver_options={"iterative_refinement_enable": True, "max_iter": 50})
+    assert mine.backend_options() == {"iterative_refinement_enable": True, "max_iter": 50}
+    assert ptr.Settings(solver=ptr.ConvexSolver.OSQP, solver_options={"eps_abs": 1e-9}).backend_options() == {
+        "eps_abs": 1e-9}
+    assert ptr.ConvexSolver.OSQP not in BACKEND_DEFAULTS
+
+
+def test_clarabel_is_built_with_the_backend_options(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each Clarabel solve gets the merged options, and the subproblems'
+    answers do not depend on the refinement beyond Clarabel's tolerance."""
+    import clarabel
+
+    from problems import min_energy_double_integrator
+
+    seen, original = [], clarabel.DefaultSolver
+
+    def recording(*args):
+        seen.append(args[-1].iterative_refinement_enable)
+        return original(*args)
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", recording)
+    default = ptr.solve(min_energy_double_integrator.make(), ptr.Settings(verbose=False))
+    n_default = len(seen)
+    refined = ptr.solve(min_energy_double_integrator.make(),
+                        ptr.Settings(verbose=False, solver_options={"iterative_refinement_enable": True}))
+    assert n_default > 0 and seen[:n_default] == [False] * n_default
+    assert len(seen) > n_default and all(seen[n_default:])
+    assert default.status is refined.status is ptr.Status.CONVERGED
+    np.testing.assert_allclose(default.cost, refined.cost, rtol=1e-9)
