@@ -1,6 +1,7 @@
 """Solve every zoo problem from ``ptr.Settings()`` and compare with its certified optimum.
 
     python -m benchmarks.zoo [--only NAME[,NAME...]] [--repeats 1] [--out benchmarks/results/zoo.json]
+                             [--no-screen-rows] [--solver-options JSON]
 
 For each case of ``problems/zoo.py``: the status, iterations, the cost
 (re-evaluated from the returned trajectory), the certified optimum, the
@@ -29,7 +30,7 @@ FEASIBILITY = 1e-6
 REINTEGRATION = 1e-6
 
 
-def run_case(case, repeats: int, screen_rows: bool = True) -> dict:
+def run_case(case, repeats: int, screen_rows: bool = True, solver_options: dict | None = None) -> dict:
     """Build, solve once, solve ``repeats`` times warm, and check the median solve independently."""
     import ptr
     from benchmarks.zoo_checks import constraint_violations, recomputed_cost
@@ -37,7 +38,8 @@ def run_case(case, repeats: int, screen_rows: bool = True) -> dict:
 
     problem = case.problem()
     t0 = time.perf_counter()
-    solver = ptr.Solver(problem, ptr.Settings(verbose=False, screen_rows=screen_rows))
+    solver = ptr.Solver(problem, ptr.Settings(verbose=False, screen_rows=screen_rows,
+                                              solver_options=solver_options or {}))
     build = time.perf_counter() - t0
     first = solver.solve()
     warm = [solver.solve() for _ in range(repeats)]
@@ -88,6 +90,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/zoo.json")
     parser.add_argument("--no-screen-rows", action="store_true", help="Settings(screen_rows=False) (issue 14)")
+    parser.add_argument("--solver-options", type=json.loads, default=None, metavar="JSON",
+                        help='Settings(solver_options=...), e.g. \'{"iterative_refinement_enable": true}\'')
     args = parser.parse_args()
     names = args.only.split(",") if args.only else None
     known = {c.name for c in CASES}
@@ -97,7 +101,7 @@ def main() -> None:
     for case in CASES:
         if names is not None and case.name not in names:
             continue
-        row = run_case(case, args.repeats, not args.no_screen_rows)
+        row = run_case(case, args.repeats, not args.no_screen_rows, args.solver_options)
         rows.append(row)
         print(f"{row['case']:40s} {row['status']:>15s} {row['iterations']:4d} {row['cost']:14.8g} "
               f"{row['optimum']:14.8g} {row['relative_error']:9.1e} {'pass' if row['passes'] else 'FAIL'} "

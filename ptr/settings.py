@@ -31,18 +31,6 @@ class ConvexSolver(enum.Enum):
         return self.value in cp.installed_solvers()
 
 
-#: ptr's defaults for a backend's own options, under ``Settings.solver_options``
-#: (which override them key by key). Clarabel without iterative refinement: on
-#: the UGV subproblems (3 000-6 000 rows) the refinement of every KKT solve
-#: costs a third of Clarabel's time, and without it every subproblem still
-#: ends Solved within the same tolerances, in as many interior-point
-#: iterations (+1 %), and PTR's iterations and results are those of a change
-#: of Clarabel's tolerance (benchmarks/README.md, section 24; Clarabel's own
-#: ``iterative_refinement_enable``).
-BACKEND_DEFAULTS: dict[ConvexSolver, dict[str, Any]] = {
-    ConvexSolver.CLARABEL: {"iterative_refinement_enable": False},
-}
-
 #: Field metadata of the settings a compiled :class:`ptr.solver.Solver` is built with.
 _COMPILED = {"compiled": True}
 
@@ -243,8 +231,7 @@ class Settings:
             the subproblem solved again: the solution meets every row, as
             without screening, and a left-out row's multiplier is 0.
         solver: convex backend.
-        solver_options: passed to the backend, over ptr's defaults for it
-            (``BACKEND_DEFAULTS``; :meth:`backend_options` merges them).
+        solver_options: passed to the backend.
         verbose: print the iteration table.
     """
 
@@ -264,10 +251,6 @@ class Settings:
     solver: ConvexSolver = field(default=ConvexSolver.CLARABEL, metadata=_COMPILED)
     solver_options: Mapping[str, Any] = field(default_factory=dict, metadata=_COMPILED)
     verbose: bool = True
-
-    def backend_options(self) -> dict[str, Any]:
-        """The backend's options: ptr's defaults for it, then ``solver_options``."""
-        return {**BACKEND_DEFAULTS.get(self.solver, {}), **self.solver_options}
 
     def __post_init__(self) -> None:
         for name in ("max_iterations", "rk4_substeps"):

@@ -494,6 +494,14 @@ class Subproblem:
         self._last_step: tuple[np.ndarray, float] | None = None
         self._w_tr = 1.0
         self.screen_stats = {"solves": 0, "re_solves": 0, "rows_left_out": 0}
+        #: Clarabel's iterative refinement on demand (direct rows; unless
+        #: ``Settings.solver_options`` sets ``iterative_refinement_enable``):
+        #: off, until a solve of this PTR solve ends other than ``Solved``; that
+        #: solve is repeated with it, and it stays on to the solve's end.
+        #: Counts: solves repeated so.
+        self._refine = False
+        self._refined_settings: Any = None
+        self.refinement_stats = {"switched_on": 0}
         if not self.cvx.is_dpp():
             raise ValueError(
                 f"Problem {problem.name!r}: the convex subproblem is not DPP; a plugin's convex cost or "
@@ -517,8 +525,15 @@ class Subproblem:
             param_prog = data[cp.settings.PARAM_PROB]
             self.rows.bind(param_prog.var_id_to_col, param_prog.x.size)
             self._var_cols = dict(param_prog.var_id_to_col)
+            options = dict(self.settings.solver_options)
             try:
-                self._clarabel_settings = CLARABEL.parse_solver_opts(False, self.settings.backend_options())
+                if "iterative_refinement_enable" in options:
+                    self._clarabel_settings = CLARABEL.parse_solver_opts(False, options)
+                else:
+                    self._clarabel_settings = CLARABEL.parse_solver_opts(
+                        False, {**options, "iterative_refinement_enable": False})
+                    self._refined_settings = CLARABEL.parse_solver_opts(
+                        False, {**options, "iterative_refinement_enable": True})
             except TypeError as err:  # an unknown option or a wrong type, named by CVXPY
                 raise ValueError(f"Settings.solver_options: {err}") from None
 
@@ -639,8 +654,10 @@ class Subproblem:
         must not see the previous solve's (a solve is a function of its own
         inputs only). For the same reason row screening forgets the last step
         here (the Solver calls this once, at the start of every solve): the
-        first subproblem of a solve is solved with every row."""
+        first subproblem of a solve is solved with every row, and without
+        Clarabel's iterative refinement unless the settings ask for it."""
         self._last_step = None
+        self._refine = False
         self._set_reference(ref_h, constants)
         for var, value in zip((self.Xh, self.Uh, self.sh, self.ph), ref_h, strict=True):
             if var is not None:
@@ -764,9 +781,19 @@ class Subproblem:
             red = self._reduced if self._reduced is not None and _same_rows(self._reduced.kept_in, keep) else None
             if red is None:
                 red = self._reduced = reduce(conic, keep)
+            b_red = b_all[red.b_index]
             try:
-                sol = clarabel.DefaultSolver(red.P, red.q, red.A, b_all[red.b_index], red.cones,
-                                             self._clarabel_settings).solve()
+                refined = self._refine and self._refined_settings is not None
+                sol = clarabel.DefaultSolver(red.P, red.q, red.A, b_red, red.cones,
+                                             self._refined_settings if refined else self._clarabel_settings).solve()
+                if not refined and self._refined_settings is not None and str(sol.status) != "Solved":
+                    # Without refinement the KKT solves were not accurate enough
+                    # for this problem: again with it, and so to the solve's end.
+                    seconds += sol.solve_time
+                    self._refine = True
+                    self.refinement_stats["switched_on"] += 1
+                    sol = clarabel.DefaultSolver(red.P, red.q, red.A, b_red, red.cones,
+                                                 self._refined_settings).solve()
             except Exception as err:  # Clarabel refuses the data (e.g. a non-finite entry)
                 raise cp.error.SolverError(str(err)) from err
             seconds += sol.solve_time
@@ -826,7 +853,7 @@ class Subproblem:
             keep = self._kept
         else:
             data, chain, inverse_data = self.cvx.get_problem_data(
-                ConvexSolver.CLARABEL.value, solver_opts=self.settings.backend_options())
+                ConvexSolver.CLARABEL.value, solver_opts=dict(self.settings.solver_options))
             dims = data[cp.reductions.solvers.conic_solvers.conic_solver.ConicSolver.DIMS]
             A, b, q = data[cp.settings.A], data[cp.settings.B], data[cp.settings.C]
             P = sp.triu(data[cp.settings.P]).tocsc() if cp.settings.P in data else sp.csc_array((q.size, q.size))
@@ -902,7 +929,7 @@ class Subproblem:
         # No warm start by default: CVXPY would reuse the backend's solver
         # object across calls, and repeated solves of one compiled Solver then
         # give different answers (seen on the UGV and a quadrotor problem).
-        opts: dict[str, Any] = {"warm_start": False, **self.settings.backend_options()}
+        opts: dict[str, Any] = {"warm_start": False, **self.settings.solver_options}
         try:
             with warnings.catch_warnings():
                 # CVXPY warns about inaccurate solutions; the status map below
