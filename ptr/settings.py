@@ -243,7 +243,10 @@ class Settings:
             the subproblem solved again: the solution meets every row, as
             without screening, and a left-out row's multiplier is 0.
         solver: convex backend.
-        solver_options: passed to the backend.
+        solver_options: passed to the backend. With Clarabel's direct rows,
+            ptr turns Clarabel's iterative refinement on only once a subproblem
+            needs it (:class:`ptr.subproblem.Subproblem`); setting
+            ``iterative_refinement_enable`` here fixes it instead.
         verbose: print the iteration table.
     """
 
