@@ -519,7 +519,7 @@ def penetration_depth(obstacle: Obstacle, p: np.ndarray) -> np.ndarray:
     return depth
 
 
-def _least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
+def least_vc_in_disk(P: np.ndarray, dx: np.ndarray, radius: float) -> float:
     """``min over |d| <= radius of (dx - (d, 0))' P (dx - (d, 0))`` for symmetric
     ``P`` with a positive definite position block (a trust-region problem:
     ``w = -(H + lam I)^-1 q`` with ``lam >= 0`` from ``|w| = radius``)."""
@@ -1178,7 +1178,7 @@ def _check_leg_ends(s: _Sortie, name: str, p_m: np.ndarray, times_ok: bool, ctx:
     dx = s.recovery.X[-1] - np.concatenate([g[:2], [0.0, 0.0]])
     P_c = (rs.P_c + rs.P_c.T) / 2
     vc_exact = float(dx @ P_c @ dx)
-    vc = _least_vc_in_disk(P_c, dx, RENDEZVOUS_SLACK) if ctx.rs_usable else vc_exact
+    vc = least_vc_in_disk(P_c, dx, RENDEZVOUS_SLACK) if ctx.rs_usable else vc_exact
     eps = ctx.scenario.uav.epsilon
     if _rel_exceeds(vc, eps, BOUND_REL):
         report.fail(

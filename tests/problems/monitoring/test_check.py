@@ -21,10 +21,10 @@ import pytest
 from problems.monitoring.check import (
     ITEMS,
     CheckReport,
-    _least_vc_in_disk,
     check_plan,
     fly_leg,
     format_report,
+    least_vc_in_disk,
     main_check,
     penetration_depth,
 )
@@ -524,7 +524,7 @@ def test_the_least_v_c_within_the_position_slack_matches_a_grid_search(law: Reco
     for dx in (np.array([0.4, -0.2, 0.0, 0.0]), np.array([30.0, -12.0, 0.05, 0.02]), np.array([3.0, 1.0, -0.3, 0.1])):
         shifted = dx[None, :] - np.column_stack([disk, np.zeros_like(disk)])
         grid = np.einsum("ni,ij,nj->n", shifted, P, shifted).min()
-        best = _least_vc_in_disk(P, dx, 1.0)
+        best = least_vc_in_disk(P, dx, 1.0)
         assert best <= grid * (1 + 1e-9) + 1e-18
         assert best == pytest.approx(grid, rel=1e-3, abs=1e-10)
 
