@@ -4,8 +4,8 @@
 
 For the reference scenario and the broad generated scenarios of ``--seeds``
 (``generate.random_scenario(seed, style="broad")``), each plan is solved by
-``plan_ugv`` with ``UGV_SETTINGS`` (ptr's default: Clarabel's iterative
-refinement on demand, :class:`ptr.subproblem.Subproblem`) and with
+``plan_ugv`` with ``UGV_SETTINGS`` (Clarabel's iterative refinement on
+demand, ``Settings.refinement_on_demand``) and with
 ``solver_options`` set to ``--against`` (default: the refinement always on,
 Clarabel's own default), one after the other, ``--rounds`` times. Per plan
 and variant: the status, the PTR iterations, T_f, the subproblems that did not
@@ -78,7 +78,7 @@ def plan(name: str, options: dict | None) -> dict:
     with clarabel_meter() as tally:
         ugv = plan_ugv(sc, recovery_law(sc.uav), settings=settings)
     r = ugv.result
-    return {"scenario": name, "variant": "ptr defaults" if options is None else json.dumps(options),
+    return {"scenario": name, "variant": "UGV_SETTINGS" if options is None else json.dumps(options),
             "status": r.status.name.lower(), "iterations": r.iterations, "T_f": float(ugv.t[-1]),
             "clarabel_iterations": tally["iterations"], "clarabel_solves": tally["solves"],
             "clarabel_cpu_s": tally["cpu_s"], "solve_s": r.timings["total"],

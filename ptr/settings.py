@@ -242,11 +242,17 @@ class Settings:
             is evaluated at the solution and, if one is violated, put back and
             the subproblem solved again: the solution meets every row, as
             without screening, and a left-out row's multiplier is 0.
+        refinement_on_demand: with the direct rows, solve without Clarabel's
+            iterative refinement until a subproblem of the PTR solve does not
+            end ``Solved``, then with it to the solve's end
+            (:class:`ptr.subproblem.Subproblem`): 0.56 of Clarabel's time on
+            the UGV plans, whose subproblems never need it. Off by default:
+            ``Solved`` without refinement is not always accurate enough (a
+            unicycle from a guess 60 rad off then stalls; benchmarks/README.md,
+            section 24). ``iterative_refinement_enable`` in ``solver_options``
+            overrides it.
         solver: convex backend.
-        solver_options: passed to the backend. With Clarabel's direct rows,
-            ptr turns Clarabel's iterative refinement on only once a subproblem
-            needs it (:class:`ptr.subproblem.Subproblem`); setting
-            ``iterative_refinement_enable`` here fixes it instead.
+        solver_options: passed to the backend.
         verbose: print the iteration table.
     """
 
@@ -263,6 +269,7 @@ class Settings:
     sparse_jacobians: bool = field(default=True, metadata=_COMPILED)
     direct_rows: bool = field(default=True, metadata=_COMPILED)
     screen_rows: bool = field(default=True, metadata=_COMPILED)
+    refinement_on_demand: bool = field(default=False, metadata=_COMPILED)
     solver: ConvexSolver = field(default=ConvexSolver.CLARABEL, metadata=_COMPILED)
     solver_options: Mapping[str, Any] = field(default_factory=dict, metadata=_COMPILED)
     verbose: bool = True
@@ -282,7 +289,7 @@ class Settings:
                 raise ValueError(f"Settings.{name} must be a float >= 0, got {value!r}")
         if not isinstance(self.trust_region, TrustRegion):
             raise ValueError(f"Settings.trust_region must be a ptr.TrustRegion, got {self.trust_region!r}")
-        for name in ("curvature", "sparse_jacobians", "direct_rows", "screen_rows", "verbose"):
+        for name in ("curvature", "sparse_jacobians", "direct_rows", "screen_rows", "refinement_on_demand", "verbose"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Settings.{name} must be a bool, got {getattr(self, name)!r}")
         if not isinstance(self.solver, ConvexSolver):

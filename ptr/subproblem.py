@@ -494,8 +494,9 @@ class Subproblem:
         self._last_step: tuple[np.ndarray, float] | None = None
         self._w_tr = 1.0
         self.screen_stats = {"solves": 0, "re_solves": 0, "rows_left_out": 0}
-        #: Clarabel's iterative refinement on demand (direct rows; unless
-        #: ``Settings.solver_options`` sets ``iterative_refinement_enable``):
+        #: Clarabel's iterative refinement on demand (direct rows,
+        #: ``Settings.refinement_on_demand``; unless ``Settings.solver_options``
+        #: sets ``iterative_refinement_enable``):
         #: off, until a solve of this PTR solve ends other than ``Solved``; that
         #: solve is repeated with it, and it stays on to the solve's end.
         #: Counts: solves repeated so.
@@ -527,7 +528,7 @@ class Subproblem:
             self._var_cols = dict(param_prog.var_id_to_col)
             options = dict(self.settings.solver_options)
             try:
-                if "iterative_refinement_enable" in options:
+                if not self.settings.refinement_on_demand or "iterative_refinement_enable" in options:
                     self._clarabel_settings = CLARABEL.parse_solver_opts(False, options)
                 else:
                     self._clarabel_settings = CLARABEL.parse_solver_opts(
@@ -654,8 +655,8 @@ class Subproblem:
         must not see the previous solve's (a solve is a function of its own
         inputs only). For the same reason row screening forgets the last step
         here (the Solver calls this once, at the start of every solve): the
-        first subproblem of a solve is solved with every row, and without
-        Clarabel's iterative refinement unless the settings ask for it."""
+        first subproblem of a solve is solved with every row (and, with
+        ``Settings.refinement_on_demand``, without Clarabel's iterative refinement)."""
         self._last_step = None
         self._refine = False
         self._set_reference(ref_h, constants)

@@ -74,8 +74,10 @@ from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
 #: keep the turning dynamics accurate to millimetres; a predicted decrease of
 #: 1e-5 of the cost (about 0.07 s of T_f) ends the long, nearly flat valley
-#: where the braking and acceleration intervals are still shortening.
-UGV_SETTINGS = ptr.Settings(verbose=False, rk4_substeps=40, tol_optimality=1e-5)
+#: where the braking and acceleration intervals are still shortening;
+#: Clarabel's iterative refinement on demand: no UGV subproblem measured
+#: needed it, and it was 40 % of Clarabel's time (benchmarks/README.md, section 24).
+UGV_SETTINGS = ptr.Settings(verbose=False, rk4_substeps=40, tol_optimality=1e-5, refinement_on_demand=True)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Clarabel's iterative refinement on demand (ptr/subproblem.py, direct rows)."""
+"""Clarabel's iterative refinement on demand (``Settings.refinement_on_demand``; ptr/subproblem.py, direct rows)."""
 
 from __future__ import annotations
 
@@ -42,10 +42,18 @@ class _Recorder:
 def _solve(monkeypatch, inexact=(), **settings):
     import clarabel
 
+    settings = {"refinement_on_demand": True, **settings}
     recorder = _Recorder(clarabel.DefaultSolver, inexact)
     monkeypatch.setattr(clarabel, "DefaultSolver", recorder)
     solver = ptr.Solver(unicycle_obstacles.make(), ptr.Settings(verbose=False, **settings))
     return solver, solver.solve(), recorder
+
+
+def test_by_default_every_solve_is_refined(monkeypatch: pytest.MonkeyPatch) -> None:
+    solver, result, recorder = _solve(monkeypatch, refinement_on_demand=False)
+    assert result.status is ptr.Status.CONVERGED
+    assert recorder.calls and all(refined for refined, _ in recorder.calls)
+    assert solver.subproblem.refinement_stats["switched_on"] == 0
 
 
 def test_the_refinement_is_off_while_every_solve_ends_solved(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -78,8 +86,7 @@ def test_an_explicit_setting_is_kept_whatever_the_status(monkeypatch: pytest.Mon
 
 
 def test_on_demand_and_always_refined_reach_the_same_optimum() -> None:
-    on_demand = ptr.solve(unicycle_obstacles.make(), ptr.Settings(verbose=False))
-    always = ptr.solve(unicycle_obstacles.make(),
-                       ptr.Settings(verbose=False, solver_options={"iterative_refinement_enable": True}))
+    on_demand = ptr.solve(unicycle_obstacles.make(), ptr.Settings(verbose=False, refinement_on_demand=True))
+    always = ptr.solve(unicycle_obstacles.make(), ptr.Settings(verbose=False))
     assert on_demand.status is always.status is ptr.Status.CONVERGED
     np.testing.assert_allclose(on_demand.cost, always.cost, rtol=1e-6)

@@ -166,20 +166,19 @@ def test_held_linear_recovery_is_reproduced_by_its_own_held_inputs(law) -> None:
     assert np.max(np.linalg.norm(traj.U, axis=1)) <= law.uav.a_max
 
 
-def test_an_inexact_subproblem_turns_the_refinement_on_and_the_plan_is_the_refined_one(law, planner) -> None:
+def test_on_demand_the_refinement_turns_on_at_an_inexact_subproblem_and_the_plan_is_the_refined_one(
+        law, planner) -> None:
     """The recovery's subproblems are ill-conditioned: without Clarabel's
     iterative refinement the first ends AlmostSolved (measured: later ones
-    too, and sorties then took up to twice the iterations). The subproblem
-    switches the refinement on for the rest of the solve, so the plan is the
-    one of a planner that always refines, to the bit."""
+    too, and sorties then took up to twice the iterations). With the
+    refinement on demand the subproblem switches it on for the rest of the
+    solve, so the plan is the default (always refined) planner's, to the bit."""
     from problems.monitoring.recovery import SORTIE_SETTINGS
 
-    always = RecoveryPlanner(law, settings=dataclasses.replace(
-        SORTIE_SETTINGS, solver_options={"iterative_refinement_enable": True}))
+    on_demand = RecoveryPlanner(law, settings=dataclasses.replace(SORTIE_SETTINGS, refinement_on_demand=True))
     p_r = border_point(law, [0.3, -1.0], frac=1.0 - 1e-6)
-    before = planner.solver.subproblem.refinement_stats["switched_on"]
-    mine, theirs = planner.plan(P_M, p_r, 5000.0, GAMMA), always.plan(P_M, p_r, 5000.0, GAMMA)
-    assert planner.solver.subproblem.refinement_stats["switched_on"] == before + 1
-    assert always.solver.subproblem.refinement_stats["switched_on"] == 0
+    mine, theirs = on_demand.plan(P_M, p_r, 5000.0, GAMMA), planner.plan(P_M, p_r, 5000.0, GAMMA)
+    assert on_demand.solver.subproblem.refinement_stats["switched_on"] == 1
+    assert planner.solver.subproblem.refinement_stats["switched_on"] == 0
     assert mine.optimized and theirs.optimized and mine.iterations == theirs.iterations
     np.testing.assert_array_equal(mine.trajectory.X, theirs.trajectory.X)
