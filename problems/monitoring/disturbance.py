@@ -253,12 +253,9 @@ def draw_stops(d: Disturbance, rng: np.random.Generator, t0: float, t1: float) -
     return tuple(sorted(out))
 
 
-def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) -> list[ActualUgv]:
-    """Drive one disturbed bicycle per generator along ``path`` (all at once, vectorized over runs).
-
-    Each generator draws, in this order, the heading bias, the stops and the speed noise."""
-    R = len(rngs)
-    dt = path.dt
+def draw_runs(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]
+              ) -> tuple[list[float], list[tuple[tuple[float, float], ...]], list[np.ndarray]]:
+    """Each generator's draws, in this order: the heading bias, the stops and the speed noise."""
     horizon0 = path.T_f - path.t0
     biases, stop_lists, noises = [], [], []
     for rng in rngs:
@@ -267,37 +264,57 @@ def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) ->
         stops_total = sum(dur for _a, dur in stop_lists[-1])
         n_noise = math.ceil((horizon0 + stops_total + EXTRA_TIME) / d.noise_period) + 1
         noises.append(d.speed_noise * rng.standard_normal(n_noise) if d.speed_noise > 0 else np.zeros(n_noise))
-    extra = max((sum(dur for _a, dur in st) for st in stop_lists), default=0.0) + EXTRA_TIME
-    n_steps = math.ceil((horizon0 + extra) / dt)
-    n_plan = path.s.size
-    b = np.array(biases)
-    L, v_max, a_max, steer_max = path.wheelbase, path.v_max, path.a_max, path.steer_max
-    lag = d.speed_lag
-    n_arc = path.X.size
-    end = np.array([path.X[-1], path.Y[-1]])
+    return biases, stop_lists, noises
 
-    x = np.tile(path.start, (R, 1)).astype(float)
-    a_r = np.full(R, float(path.a[0]))
-    idx = np.zeros(R, dtype=int)
-    rows = np.arange(R)
-    window = np.arange(-4, 9)
-    record = np.empty((n_steps + 1, R, 4))
-    record[0] = x
-    arcs = np.empty((n_steps + 1, R))
-    devs = np.empty((n_steps + 1, R))
-    arrived = np.full(R, -1, dtype=int)
-    noise_idx_per_step = (np.arange(n_steps + 1) * dt / d.noise_period).astype(int)
-    noise_table = np.array([nz[:noise_idx_per_step[-1] + 1] if nz.size > noise_idx_per_step[-1]
-                            else np.pad(nz, (0, noise_idx_per_step[-1] + 1 - nz.size)) for nz in noises])
-    stopped_table = np.zeros((n_steps + 1, R), dtype=bool)
-    step_times = path.t0 + dt * np.arange(n_steps + 1)
-    for r, st in enumerate(stop_lists):
-        for start, dur in st:
-            stopped_table[(step_times >= start) & (step_times < start + dur), r] = True
 
-    def project(p: np.ndarray) -> tuple[np.ndarray, ...]:
-        nonlocal idx
-        cand = np.clip(idx[:, None] + window[None, :], 0, n_arc - 1)
+class Driver:
+    """The disturbed bicycles of ``R`` runs and their controller (module docstring), stepped one control period
+    at a time along a planned path, which :meth:`follow` may replace between two steps (an online re-plan
+    of the UGV: the new path starts at the UGV's state then, at a control instant). The control grid is
+    ``t0 + k dt`` of the first path; ``record``, ``arcs`` (along the path followed then) and ``devs`` hold
+    every step's state, arc length and distance from the path."""
+
+    def __init__(self, path: PlannedPath, d: Disturbance, biases: list[float],
+                 stop_lists: list[tuple[tuple[float, float], ...]], noises: list[np.ndarray]) -> None:
+        R = len(biases)
+        self.d, self.R, self.dt, self.t0 = d, R, path.dt, path.t0
+        horizon0 = path.T_f - path.t0
+        extra = max((sum(dur for _a, dur in st) for st in stop_lists), default=0.0) + EXTRA_TIME
+        self.n_steps = n_steps = math.ceil((horizon0 + extra) / path.dt)
+        self.b = np.array(biases)
+        self.L, self.v_max, self.a_max, self.steer_max = path.wheelbase, path.v_max, path.a_max, path.steer_max
+        self.x = np.tile(path.start, (R, 1)).astype(float)
+        self.a_r = np.full(R, float(path.a[0]))
+        self.rows = np.arange(R)
+        self.window = np.arange(-4, 9)
+        self.record = np.empty((n_steps + 1, R, 4))
+        self.record[0] = self.x
+        self.arcs = np.empty((n_steps + 1, R))
+        self.devs = np.empty((n_steps + 1, R))
+        self.arrived = np.full(R, -1, dtype=int)
+        dt = path.dt
+        self.noise_idx_per_step = (np.arange(n_steps + 1) * dt / d.noise_period).astype(int)
+        last = self.noise_idx_per_step[-1]
+        self.noise_table = np.array([nz[:last + 1] if nz.size > last else np.pad(nz, (0, last + 1 - nz.size))
+                                     for nz in noises])
+        self.stopped_table = np.zeros((n_steps + 1, R), dtype=bool)
+        step_times = path.t0 + dt * np.arange(n_steps + 1)
+        for r, st in enumerate(stop_lists):
+            for start, dur in st:
+                self.stopped_table[(step_times >= start) & (step_times < start + dur), r] = True
+        self.follow(path, 0)
+
+    def follow(self, path: PlannedPath, step: int) -> None:
+        """Follow ``path`` from control step ``step`` on (its ``t0`` is that step's instant)."""
+        self.path, self.k0 = path, int(step)
+        self.idx = np.zeros(self.R, dtype=int)
+        self.end = np.array([path.X[-1], path.Y[-1]])
+
+    def project(self, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Arc length, cross-track error, path heading and curvature of the projection of ``p`` on the path."""
+        path, R, rows = self.path, self.R, self.rows
+        n_arc = path.X.size
+        cand = np.clip(self.idx[:, None] + self.window[None, :], 0, n_arc - 1)
         d2 = (path.X[cand] - p[:, 0:1]) ** 2 + (path.Y[cand] - p[:, 1:2]) ** 2
         j = cand[rows, np.argmin(d2, axis=1)]
         # The nearest point on the segments either side of the nearest vertex.
@@ -317,7 +334,7 @@ def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) ->
             best_d = np.where(better, dd, best_d)
             best_i = np.where(better, lo, best_i)
             best_w = np.where(better, w, best_w)
-        idx = j
+        self.idx = j
         hi = np.minimum(best_i + 1, n_arc - 1)
         th = (1 - best_w) * path.TH[best_i] + best_w * path.TH[hi]
         kap = (1 - best_w) * path.KAPPA[best_i] + best_w * path.KAPPA[hi]
@@ -327,68 +344,106 @@ def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) ->
         s = (best_i + best_w) * (path.length / max(n_arc - 1, 1))
         return s, e, th, kap
 
-    def rhs(z: np.ndarray, ar: np.ndarray, a_cmd: np.ndarray, tan_delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _rhs(self, z: np.ndarray, ar: np.ndarray, a_cmd: np.ndarray, tan_delta: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        lag, a_max, v_max = self.d.speed_lag, self.a_max, self.v_max
         v = z[:, 3]
         acc = np.clip(ar if lag > 0 else a_cmd, -a_max, a_max)
         acc = np.where(((v <= 0) & (acc < 0)) | ((v >= v_max) & (acc > 0)), 0.0, acc)
         dz = np.empty_like(z)
         dz[:, 0] = v * np.cos(z[:, 2])
         dz[:, 1] = v * np.sin(z[:, 2])
-        dz[:, 2] = v * (tan_delta / L + b)
+        dz[:, 2] = v * (tan_delta / self.L + self.b)
         dz[:, 3] = acc
         dar = (a_cmd - ar) / lag if lag > 0 else np.zeros_like(ar)
         return dz, dar
 
-    h = dt / SUBSTEPS
-    for k in range(n_steps):
-        s, e, th, kap = project(x[:, :2])
-        arcs[k] = s
-        devs[k] = np.abs(e)
-        kp = min(k, n_plan - 1)
-        v_p, a_p, s_p = (path.v[kp], path.a[kp], path.s[kp]) if k < n_plan else (0.0, 0.0, path.length)
+    def step(self, k: int) -> None:
+        """Control step ``k`` (from ``t0 + k dt`` to the next instant)."""
+        path, x = self.path, self.x
+        L, v_max, a_max, steer_max = self.L, self.v_max, self.a_max, self.steer_max
+        s, e, th, kap = self.project(x[:, :2])
+        self.arcs[k] = s
+        self.devs[k] = np.abs(e)
+        n_plan = path.s.size
+        kl = k - self.k0
+        kp = min(kl, n_plan - 1)
+        v_p, a_p, s_p = (path.v[kp], path.a[kp], path.s[kp]) if kl < n_plan else (0.0, 0.0, path.length)
         v = x[:, 3]
         v_c = np.clip(v_p + K_S * (s_p - s), 0.0, v_max)
         a_c = np.clip(a_p + K_V * (v_c - v), -a_max, a_max)
-        stopped = stopped_table[k]
+        stopped = self.stopped_table[k]
         a_c = np.where(stopped, -np.minimum(a_max, BRAKE * v), a_c)
-        a_c = a_c + noise_table[:, noise_idx_per_step[k]] * ~stopped
+        a_c = a_c + self.noise_table[:, self.noise_idx_per_step[k]] * ~stopped
         psi = np.angle(np.exp(1j * (x[:, 2] - th)))
         sinc = np.where(np.abs(psi) > 1e-9, np.sin(psi) / np.where(np.abs(psi) > 1e-9, psi, 1.0), 1.0)
         kappa = kap * np.cos(psi) / np.maximum(1.0 - kap * e, 0.2) - K_PSI * psi - K_E * e * sinc
         delta = np.clip(np.arctan(L * kappa), -steer_max, steer_max)
+        end = self.end
         near = (np.hypot(x[:, 0] - end[0], x[:, 1] - end[1]) <= ARRIVAL_RADIUS) & (s >= path.length - ARRIVAL_RADIUS)
-        arrived = np.where((arrived < 0) & near, k, arrived)
+        self.arrived = np.where((self.arrived < 0) & near, k, self.arrived)
         tan_delta = np.tan(delta)
+        h = self.dt / SUBSTEPS
+        a_r = self.a_r
         for _ in range(SUBSTEPS):  # classical Runge-Kutta, inputs held
-            k1, q1 = rhs(x, a_r, a_c, tan_delta)
-            k2, q2 = rhs(x + 0.5 * h * k1, a_r + 0.5 * h * q1, a_c, tan_delta)
-            k3, q3 = rhs(x + 0.5 * h * k2, a_r + 0.5 * h * q2, a_c, tan_delta)
-            k4, q4 = rhs(x + h * k3, a_r + h * q3, a_c, tan_delta)
+            k1, q1 = self._rhs(x, a_r, a_c, tan_delta)
+            k2, q2 = self._rhs(x + 0.5 * h * k1, a_r + 0.5 * h * q1, a_c, tan_delta)
+            k3, q3 = self._rhs(x + 0.5 * h * k2, a_r + 0.5 * h * q2, a_c, tan_delta)
+            k4, q4 = self._rhs(x + h * k3, a_r + h * q3, a_c, tan_delta)
             x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
             a_r = a_r + (h / 6) * (q1 + 2 * q2 + 2 * q3 + q4)
             x[:, 3] = np.clip(x[:, 3], 0.0, v_max)
-        record[k + 1] = x
-    s, e, _th, _kap = project(x[:, :2])
-    arcs[n_steps], devs[n_steps] = s, np.abs(e)
-    near = (np.hypot(x[:, 0] - end[0], x[:, 1] - end[1]) <= ARRIVAL_RADIUS) & (s >= path.length - ARRIVAL_RADIUS)
-    arrived = np.where((arrived < 0) & near, n_steps, arrived)
+        self.x, self.a_r = x, a_r
+        self.record[k + 1] = x
 
-    plan_p = np.vstack([path.P, np.repeat(path.P[-1:], n_steps + 1 - n_plan, axis=0)]) if n_steps + 1 > n_plan \
-        else path.P[:n_steps + 1]
-    out = []
+    def finish(self) -> None:
+        """The last instant's projection and arrival."""
+        x, n_steps, path = self.x, self.n_steps, self.path
+        s, e, _th, _kap = self.project(x[:, :2])
+        self.arcs[n_steps], self.devs[n_steps] = s, np.abs(e)
+        end = self.end
+        near = (np.hypot(x[:, 0] - end[0], x[:, 1] - end[1]) <= ARRIVAL_RADIUS) & (s >= path.length - ARRIVAL_RADIUS)
+        self.arrived = np.where((self.arrived < 0) & near, n_steps, self.arrived)
+
+
+def lateness_along(path: PlannedPath, t0: float, dt: float, arcs: np.ndarray) -> float:
+    """The largest lateness [s] of a UGV whose arc lengths along ``path`` at ``t0 + k dt`` are ``arcs``
+    (module docstring: the first instants it comes within ``ARRIVAL_RADIUS`` behind each arc length, against
+    the plan's)."""
     grid = np.arange(0.0, path.length, ARC_STEP)
     t_plan = path.time_reaching(grid)
-    for r in range(R):
-        last = arrived[r] if arrived[r] >= 0 else n_steps
-        running = np.maximum.accumulate(arcs[: last + 1, r])
-        reach = grid[grid <= running[-1]]
-        first = np.searchsorted(running, reach - ARRIVAL_RADIUS - 1e-9, side="left")
-        lateness = float(np.max(path.t0 + dt * first - t_plan[: reach.size])) if reach.size else 0.0
+    running = np.maximum.accumulate(arcs)
+    reach = grid[grid <= running[-1]]
+    first = np.searchsorted(running, reach - ARRIVAL_RADIUS - 1e-9, side="left")
+    return float(np.max(t0 + dt * first - t_plan[: reach.size])) if reach.size else 0.0
+
+
+def held_plan(path: PlannedPath, n: int) -> np.ndarray:
+    """The plan's positions on ``n`` control instants from its ``t0`` (held at the end after ``T_f``)."""
+    n_plan = path.s.size
+    return np.vstack([path.P, np.repeat(path.P[-1:], n - n_plan, axis=0)]) if n > n_plan else path.P[:n]
+
+
+def drive(path: PlannedPath, d: Disturbance, rngs: list[np.random.Generator]) -> list[ActualUgv]:
+    """Drive one disturbed bicycle per generator along ``path`` (all at once, vectorized over runs).
+
+    Each generator draws, in this order, the heading bias, the stops and the speed noise (:func:`draw_runs`)."""
+    biases, stop_lists, noises = draw_runs(path, d, rngs)
+    drv = Driver(path, d, biases, stop_lists, noises)
+    n_steps, dt = drv.n_steps, path.dt
+    for k in range(n_steps):
+        drv.step(k)
+    drv.finish()
+    plan_p = held_plan(path, n_steps + 1)
+    out = []
+    for r in range(len(rngs)):
+        last = drv.arrived[r] if drv.arrived[r] >= 0 else n_steps
         out.append(ActualUgv(
-            t0=path.t0, dt=dt, X=record[:, r].copy(), plan_p=plan_p, lateness=lateness,
-            arrival=float(path.t0 + dt * arrived[r]) if arrived[r] >= 0 else None,
-            deviation=float(np.max(devs[: last + 1, r])), stops=stop_lists[r], heading_bias=biases[r],
-            arc=arcs[:, r].copy(),
+            t0=path.t0, dt=dt, X=drv.record[:, r].copy(), plan_p=plan_p,
+            lateness=lateness_along(path, path.t0, dt, drv.arcs[: last + 1, r]),
+            arrival=float(path.t0 + dt * drv.arrived[r]) if drv.arrived[r] >= 0 else None,
+            deviation=float(np.max(drv.devs[: last + 1, r])), stops=stop_lists[r], heading_bias=biases[r],
+            arc=drv.arcs[:, r].copy(),
         ))
     return out
 

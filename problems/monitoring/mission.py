@@ -273,14 +273,16 @@ def recovery_planner(scenario: Scenario, law: RecoveryLaw) -> RecoveryPlanner:
 class SortiePlanner:
     """Steps 3-4 of Algorithm 1 for one target at a time: the compiled
     recovery (28) and launch (29) solvers of one mission, built once
-    (``recovery``: an already built :func:`recovery_planner` to reuse)."""
+    (``recovery``: an already built :func:`recovery_planner` to reuse; ``launch``: an already built launch
+    solver whose horizon covers the UGV plan, e.g. an online re-plan's)."""
 
     def __init__(self, scenario: Scenario, law: RecoveryLaw, ugv: UgvPlan,
-                 recovery: RecoveryPlanner | None = None) -> None:
+                 recovery: RecoveryPlanner | None = None, launch: LaunchPlanner | None = None) -> None:
         w_tl, w_el = scenario.launch_weights
         self.law, self.ugv = law, ugv
         self.recovery = recovery or recovery_planner(scenario, law)
-        self.launch = LaunchPlanner(scenario.uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl, w_energy=w_el)
+        self.launch = launch or LaunchPlanner(scenario.uav, horizon=float(ugv.t[-1]) + 1.0, w_time=w_tl,
+                                              w_energy=w_el)
 
     def plan(self, task: SortieTask) -> Sortie:
         """The recovery, then the launch toward it, of ``task``."""

@@ -238,6 +238,21 @@ def final_heading_constraint(theta_f: float, N: int) -> ptr.NonconvexConstraint:
     return ptr.NonconvexConstraint(name="final_heading", fn=fn, nodes=[N], kind=ptr.ConstraintKind.EQUALITY)
 
 
+@dataclass(frozen=True)
+class RestOfPlan:
+    """What makes :func:`ugv_problem` the *rest* of (26), re-solved online from the UGV's actual state
+    (:mod:`problems.monitoring.ugv_replan`): the scenario passed is the rest's (``N`` its remaining intervals,
+    ``T0`` the re-plan's time, ``ugv_start`` the state, ``clusters`` the windows still to come), and
+
+    * the start state is the runtime constant ``"x0"`` (a convex equality on node 0, not a boundary value
+      baked into the subproblem), so that one compiled solver serves every start of the same shape;
+    * the static parameters ``p`` are fixed to ``gamma``: every target's ``gamma_e / gamma_max`` already
+      promised by the plan in force (the rendezvous constraints (25) and the path's (20) keep them).
+    """
+
+    gamma: np.ndarray  # [N_m], every target's (done windows' too: their entries are unused)
+
+
 def ugv_problem(
     scenario: Scenario,
     law: RecoveryLaw,
@@ -250,6 +265,7 @@ def ugv_problem(
     obstacles: str = "keep_out",
     rendezvous: str = "chords",
     final_heading: str = "modulo",
+    rest: RestOfPlan | None = None,
 ) -> ptr.Problem:
     """Problem (26) for ``scenario``.
 
@@ -284,6 +300,9 @@ def ugv_problem(
     it), or ``"turns"``, the former boundary value for comparison: the
     heading fixed to the guess's unwrapped final heading, so that the plan
     has to make the guess's whole turns.
+
+    ``rest``: the rest of the plan from an online re-plan's start (:class:`RestOfPlan`); None (the
+    default) is the whole problem (26).
     """
     if final_heading not in ("modulo", "turns"):
         raise ValueError(f"ugv_problem: final_heading must be 'modulo' or 'turns', not {final_heading!r}")
@@ -307,7 +326,7 @@ def ugv_problem(
     guess = driven.guess
     T_ref = float(np.sum(guess.s))
     gamma_max = scenario.uav.gamma_max
-    n_targets = sum(len(c.target_ids) for c in scenario.clusters)
+    n_targets = sum(len(c.target_ids) for c in scenario.clusters) if rest is None else int(rest.gamma.size)
     node_rows, target_rows, target_pos = rendezvous_rows(scenario, layout.windows)
     Pc = law.P_c[:2, :2]
     Pe_n = law.P_e[:2, :2] / gamma_max
@@ -372,6 +391,8 @@ def ugv_problem(
             cons.append(cp.sum(v.s[k1:k2]) >= scenario.T_min)
         if sagitta and free.size:
             cons.append(v.s[free] <= s_cap)
+        if rest is not None:
+            cons += [v.X[0] == v.c["x0"], v.p == rest.gamma]
         return cons
 
     def cost(v):
@@ -383,7 +404,8 @@ def ugv_problem(
     g0 = np.zeros(n_targets)
     lvl = np.einsum("ri,ik,rk->r", guess.X[node_rows, :2] - target_pos, Pe_n, guess.X[node_rows, :2] - target_pos)
     np.maximum.at(g0, target_rows, lvl)
-    guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s, p=np.clip(g0, 0.0, 1.0))
+    guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s,
+                      p=np.clip(g0, 0.0, 1.0) if rest is None else np.asarray(rest.gamma, float))
     obstacles: tuple[ptr.NonconvexConstraint, ...] = ()
     if sagitta:
         obstacles = tuple(ptr.NonconvexConstraint(name=f"obstacle_{i}", fn=node_keep_out(ob),
@@ -446,7 +468,8 @@ def ugv_problem(
             np.array([scenario.ugv_a_max, scenario.ugv_steer_max]),
         ),
         p_bounds=(np.zeros(n_targets), np.ones(n_targets)),
-        initial_state=scenario.ugv_start,
+        initial_state=scenario.ugv_start if rest is None else None,
+        constants={} if rest is None else {"x0": np.asarray(scenario.ugv_start, float)},
         # The final heading up to whole turns: the guess's (the scenario's plus
         # the turns its route makes; the plan checker compares headings modulo 2 pi).
         final_state=np.array([*scenario.ugv_final[:2], theta_f, scenario.ugv_final[3]]),
