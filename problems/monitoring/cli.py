@@ -3,7 +3,8 @@
     ptr-mission plan  [SCENARIO] [--out DIR] [--cluster given|auto] [--orders K] [--node-only] [--quiet] [--workers W]
     ptr-mission check SCENARIO PLAN
     ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--record-run R] [--disturbance FILE]
-                                       [--ugv-... X] [--replan] [--replan-... X]
+                                       [--ugv-... X] [--replan [uav|ugv|both]] [--replan-... X]
+                                       [--replan-ugv-... X]
     ptr-mission sweep [--count N] [--seed S] [--style broad|reference] [--scheduler ADDRESS] [--workers W] [--out DIR]
     ptr-mission view PLAN [--scenario SCENARIO] [--out FILE] [--run RUN_JSON]
 
@@ -32,7 +33,9 @@ naming it; nothing is written); 2 bad input (nothing is written).
 Exit status of ``check``: 0 everything holds, 1 violations, 2 unreadable input.
 ``simulate`` executes the plan (Algorithm 1 steps 5-14) ``--runs`` times with
 an unknown monitoring energy draw (and, with ``--ugv-...`` options, a disturbed
-UGV; with ``--replan``, online re-planning of the UAVs' recoveries toward it);
+UGV; with ``--replan`` or ``--replan uav``, online re-planning of the UAVs' recoveries toward it; with
+``--replan ugv``, online re-planning of the rest of the UGV plan when it falls behind, its sorties still to
+come re-planned on the new track; ``--replan both``, the two);
 exit 0 when no UAV misses its recovery or exceeds E_max, 1 otherwise, 2 for
 unreadable input. With ``--out DIR`` it also writes the run record of run ``--record-run``
 (``DIR/run.json``, format ``ptr-mission-run/1``, :mod:`problems.monitoring.run_record`), its report section
@@ -113,10 +116,13 @@ def _parser() -> argparse.ArgumentParser:
     ugv.add_argument("--ugv-stop", dest="ugv_stops", action="append", default=None, metavar="START:DURATION",
                      help="a forced stop [s] (repeatable)")
     rp = simulate.add_argument_group("online re-planning (default: off, the plan executed as it is; docs/mission.md)")
-    rp.add_argument("--replan", action="store_true",
-                    help="re-solve each UAV's recovery (28) during the station keeping toward the disturbed UGV's "
-                         "forecast, leave when the energy left is the re-plan's need plus a reserve, fall back to "
-                         "the linear law (27); without a UGV disturbance nothing is re-planned")
+    rp.add_argument("--replan", nargs="?", const="uav", default=None, choices=("uav", "ugv", "both"),
+                    help="uav (the default of a bare --replan): re-solve each UAV's recovery (28) during the station "
+                         "keeping toward the disturbed UGV's forecast, leave when the energy left is the re-plan's "
+                         "need plus a reserve, fall back to the linear law (27); ugv: re-solve the rest of the UGV "
+                         "plan (26) from its state when it falls behind or at fixed decision times, check it, "
+                         "re-plan the sorties still to come on it; both: the two; without a UGV disturbance nothing "
+                         "is re-planned")
     for key, unit, what in (
         ("reserve", "J", "energy kept beyond a re-plan's own need"),
         ("period", "s", "decision period during the station keeping"),
@@ -127,7 +133,19 @@ def _parser() -> argparse.ArgumentParser:
         ("deadline", "s", "wall time within which a re-solve must converge to be adopted ('in time')"),
     ):
         rp.add_argument("--replan-" + key.replace("_", "-"), dest=f"replan_{key}", type=float, default=None,
-                        metavar=unit.upper(), help=f"{what} [{unit}] (implies --replan)")
+                        metavar=unit.upper(), help=f"{what} [{unit}] (implies --replan uav)")
+    for key, what in (
+        ("period", "time between the UGV's fixed decision times"),
+        ("period_lateness", "lateness below which a fixed decision time keeps the plan"),
+        ("lateness", "lateness behind the plan in force that triggers a UGV re-plan"),
+        ("retry", "time before a lateness re-plan is tried again"),
+        ("check_every", "time between two looks at the UGV's lateness"),
+        ("deadline", "wall time within which a UGV re-plan must be solved; it is followed this long after its "
+                     "start"),
+        ("settle", "time after a UGV re-plan's adoption before its launches"),
+    ):
+        rp.add_argument("--replan-ugv-" + key.replace("_", "-"), dest=f"ugvreplan_{key}", type=float, default=None,
+                        metavar="S", help=f"{what} [s] (implies --replan ugv)")
     sweep = sub.add_parser("sweep", help="plan and check random scenarios in parallel (Dask)")
     sweep.add_argument("--count", type=int, default=len(BENCHMARK_SEEDS),
                        help=f"number of scenarios (default {len(BENCHMARK_SEEDS)}, the benchmark seeds)")
@@ -300,18 +318,32 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"ptr-mission simulate: {err}", file=sys.stderr)
             return 2
         from problems.monitoring.replan import ReplanSettings
+        from problems.monitoring.ugv_replan import UgvReplanSettings
 
         given = {key: value for key, value in vars(args).items() if key.startswith("replan_") and value is not None}
-        replan = None
-        if args.replan or given:
+        given_ugv = {key: value for key, value in vars(args).items()
+                     if key.startswith("ugvreplan_") and value is not None}
+        sides = {"uav": {"uav"}, "ugv": {"ugv"}, "both": {"uav", "ugv"}, None: set()}[args.replan]
+        sides |= ({"uav"} if given else set()) | ({"ugv"} if given_ugv else set())
+        replan = ugv_replan = None
+        if "uav" in sides:
             try:
                 replan = ReplanSettings(**{key.removeprefix("replan_"): value for key, value in given.items()})
             except ValueError as err:
                 option = str(err).split(" ")[0].removeprefix("ReplanSettings.")
                 print(f"ptr-mission simulate: --replan-{option.replace('_', '-')}: {err}", file=sys.stderr)
                 return 2
+        if "ugv" in sides:
+            try:
+                ugv_replan = UgvReplanSettings(**{key.removeprefix("ugvreplan_"): value
+                                                  for key, value in given_ugv.items()})
+            except ValueError as err:
+                option = str(err).split(" ")[0].removeprefix("UgvReplanSettings.")
+                print(f"ptr-mission simulate: --replan-ugv-{option.replace('_', '-')}: {err}", file=sys.stderr)
+                return 2
         return main_simulate(args.scenario, args.plan, runs=args.runs, seed=args.seed, out_dir=args.out,
-                             disturbance=disturbance, replan=replan, record_run=args.record_run)
+                             disturbance=disturbance, replan=replan, record_run=args.record_run,
+                             ugv_replan=ugv_replan)
     return _check_command(args)
 
 

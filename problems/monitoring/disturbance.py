@@ -304,11 +304,17 @@ class Driver:
                 self.stopped_table[(step_times >= start) & (step_times < start + dur), r] = True
         self.follow(path, 0)
 
-    def follow(self, path: PlannedPath, step: int) -> None:
-        """Follow ``path`` from control step ``step`` on (its ``t0`` is that step's instant)."""
+    def follow(self, path: PlannedPath, step: int, now: int | None = None) -> None:
+        """Follow ``path`` from control step ``step`` on (its ``t0`` is that step's instant). ``now``: the
+        current step when it is later (a re-plan adopted after its start): the UGV's projection is then sought
+        on the part of the path it can have covered since ``step`` at ``v_max`` (and 10 m more)."""
         self.path, self.k0 = path, int(step)
         self.idx = np.zeros(self.R, dtype=int)
         self.end = np.array([path.X[-1], path.Y[-1]])
+        if now is not None and now > step:
+            reach = min(int(((now - step) * self.dt * self.v_max + 10.0) / ARC_STEP) + 1, path.X.size)
+            d2 = (path.X[None, :reach] - self.x[:, 0:1]) ** 2 + (path.Y[None, :reach] - self.x[:, 1:2]) ** 2
+            self.idx = np.argmin(d2, axis=1).astype(int)
 
     def project(self, p: np.ndarray) -> tuple[np.ndarray, ...]:
         """Arc length, cross-track error, path heading and curvature of the projection of ``p`` on the path."""
@@ -406,16 +412,19 @@ class Driver:
         self.arrived = np.where((self.arrived < 0) & near, n_steps, self.arrived)
 
 
-def lateness_along(path: PlannedPath, t0: float, dt: float, arcs: np.ndarray) -> float:
+def lateness_along(path: PlannedPath, t0: float, dt: float, arcs: np.ndarray, beyond: float | None = None) -> float:
     """The largest lateness [s] of a UGV whose arc lengths along ``path`` at ``t0 + k dt`` are ``arcs``
     (module docstring: the first instants it comes within ``ARRIVAL_RADIUS`` behind each arc length, against
-    the plan's)."""
+    the plan's); ``beyond``: over the arc lengths from it on only."""
     grid = np.arange(0.0, path.length, ARC_STEP)
     t_plan = path.time_reaching(grid)
     running = np.maximum.accumulate(arcs)
     reach = grid[grid <= running[-1]]
     first = np.searchsorted(running, reach - ARRIVAL_RADIUS - 1e-9, side="left")
-    return float(np.max(t0 + dt * first - t_plan[: reach.size])) if reach.size else 0.0
+    late = t0 + dt * first - t_plan[: reach.size]
+    if beyond is not None:  # only the arc lengths the UGV reached after t0
+        late = late[reach >= beyond]
+    return float(np.max(late)) if late.size else 0.0
 
 
 def held_plan(path: PlannedPath, n: int) -> np.ndarray:

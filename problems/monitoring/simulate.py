@@ -108,6 +108,7 @@ from problems.monitoring.plan_reader import Leg, PlanReadError, TargetSortie, Ug
 from problems.monitoring.replan import Replanner, ReplanRecord, ReplanSettings
 from problems.monitoring.scenario import Scenario
 from problems.monitoring.ugv_forecast import forecast
+from problems.monitoring.ugv_replan import UgvReplanRecord, UgvReplanSettings
 
 RTOL = ATOL = 1e-9  # solve_ivp (DOP853), the UAV flights
 UGV_RTOL = UGV_ATOL = 1e-10  # the UGV's (18) (DOP853)
@@ -376,6 +377,12 @@ class SimulationReport:
     #: The traced run's disturbed UGV (``trace_run``; None undisturbed or without a traced run), for the run record.
     traced_ugv: ActualUgv | None = field(default=None, repr=False, compare=False)
     trace_run: int | None = None
+    #: Online re-planning of the rest of the UGV plan (None: off), every attempt in ``ugv_replans``, and the
+    #: traced run's re-planned UGV tracks (``(t_start, t, X)`` of each adopted plan), for the run record.
+    ugv_replan: UgvReplanSettings | None = None
+    ugv_replans: list[UgvReplanRecord] = field(default_factory=list)
+    traced_tracks: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list, repr=False,
+                                                                       compare=False)
 
     def lost(self, run: int | None = None) -> int:
         """Rendezvous lost (a sortie with a ``recovery`` or ``energy`` failure), in ``run`` or in all runs."""
@@ -471,7 +478,7 @@ def format_simulation(report: SimulationReport, max_failures: int = 20) -> str:
     if report.disturbance is not None:
         lines.append("")
         lines.extend(format_runs(report))
-    elif report.replan is not None:
+    elif report.replan is not None or report.ugv_replan is not None:
         lines.append("")
         lines.append("Re-planning: the UGV is undisturbed, on its plan: its forecast is the plan, nothing re-planned")
     counts = report.counts()
@@ -522,6 +529,44 @@ def format_runs(report: SimulationReport, max_rows: int = 10) -> list[str]:
                  "off path: largest distance from the planned path [m])")
     if report.replan is not None:
         lines.extend(format_replans(report))
+    if report.ugv_replan is not None:
+        lines.extend(format_ugv_replans(report))
+    return lines
+
+
+def ugv_replan_summary(report: SimulationReport) -> dict[str, Any]:
+    """The UGV re-plans of a report (every attempt): how many, adopted, by reason, by status (the text before
+    any parenthesis or colon), and their wall solve time [s] (median, max; NaN without any), the solvers' building
+    time [s] (new shapes only) and the PTR iterations at the median."""
+    records = report.ugv_replans
+    times = np.array([r.solve_s for r in records])
+    statuses: dict[str, int] = {}
+    for r in records:
+        key = r.status.split(" (")[0].split(":")[0]
+        statuses[key] = statuses.get(key, 0) + 1
+    return {"count": len(records), "adopted": sum(r.adopted for r in records),
+            "reasons": {reason: sum(r.reason == reason for r in records) for reason in ("period", "late")},
+            "statuses": statuses,
+            "solve_median_s": float(np.median(times)) if times.size else math.nan,
+            "solve_max_s": float(times.max()) if times.size else math.nan,
+            "compile_s": float(sum(r.compile_s for r in records)),
+            "compiled": sum(r.compile_s > 0 for r in records),
+            "iterations_median": float(np.median([r.iterations for r in records])) if records else math.nan}
+
+
+def format_ugv_replans(report: SimulationReport) -> list[str]:
+    """The UGV re-planning's lines of :func:`format_runs`."""
+    assert report.ugv_replan is not None
+    n = ugv_replan_summary(report)
+    lines = [report.ugv_replan.describe()]
+    if not n["count"]:
+        return [*lines, "UGV re-plans: none (never late beyond the trigger while no UAV was out)"]
+    reasons = ", ".join(f"{k} {v}" for k, v in n["reasons"].items())
+    statuses = ", ".join(f"{k} {v}" for k, v in n["statuses"].items())
+    lines.append(f"UGV re-plans: {n['count']} ({n['count'] / report.runs:.1f} per run; {reasons}): {statuses}; "
+                 f"solve time median {n['solve_median_s']:.3f} s, max {n['solve_max_s']:.3f} s, "
+                 f"{n['iterations_median']:.0f} PTR iterations at the median; {n['compiled']} solvers built "
+                 f"({n['compile_s']:.1f} s, not counted in the solve times)")
     return lines
 
 
@@ -569,6 +614,8 @@ class _Plan:
     P_c: np.ndarray
     ugv: UgvNodes
     sorties: tuple[TargetSortie, ...]
+    windows: dict[int, tuple[int, int]] = field(default_factory=dict)  # cluster -> (k1, k2)
+    gamma: np.ndarray = field(default_factory=lambda: np.zeros(0))  # every target's gamma_e [J]
 
 
 def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
@@ -597,7 +644,11 @@ def _read_plan(scenario: Scenario, plan: Any) -> _Plan:
             raise SimulationInputError(f"{path}: [t_l, t_r] = [{s.t_l}, {s.t_r}] s outside the UGV's plan")
         sorties.append(TargetSortie.of(s, position[j], gamma[j]))
     P_c = data.reachable_set.P_c
-    return _Plan(K=data.reachable_set.K, P_c=(P_c + P_c.T) / 2, ugv=data.ugv, sorties=tuple(sorties))
+    budgets = np.zeros(max(gamma, default=-1) + 1)
+    for j, g in gamma.items():
+        budgets[j] = g
+    return _Plan(K=data.reachable_set.K, P_c=(P_c + P_c.T) / 2, ugv=data.ugv, sorties=tuple(sorties),
+                 windows={w.cluster: (w.k1, w.k2) for w in data.windows}, gamma=budgets)
 
 
 # --------------------------------------------------------------------------------------------------- flight
@@ -779,11 +830,19 @@ class _Draw:
         return float(self.energy(t)) + float(self.power[-1]) * max(float(t) - float(self.edges[-1]), 0.0)
 
 
-def _draw(model: MonitoringModel, rng: np.random.Generator, s: TargetSortie, energy_max: float) -> _Draw:
+def _draw(model: MonitoringModel, rng: np.random.Generator, s: TargetSortie, energy_max: float,
+          like: TargetSortie | None = None) -> _Draw:
+    """The monitoring draw of sortie ``s``. ``like``: the plan file's sortie when ``s`` is its online re-plan
+    (:mod:`problems.monitoring.ugv_online`): the generator draws as many numbers as for ``like`` (so the runs'
+    later draws are those without re-planning), the last one held over any longer monitoring of ``s``."""
     duration = s.t_e - s.t_b
     f = rng.uniform(model.low, model.high)
     n = max(math.ceil(duration / model.period), 1)
-    xi = rng.standard_normal(n)
+    if like is None:
+        xi = rng.standard_normal(n)
+    else:
+        drawn = rng.standard_normal(max(math.ceil((like.t_e - like.t_b) / model.period), 1))
+        xi = np.concatenate([drawn, np.full(max(n - drawn.size, 0), drawn[-1])])[:n]
     if model.relative:
         margin = max(energy_max - s.gamma - s.launch.energy, 0.0)
         base = f * margin / duration if duration > TIME_TOL else 0.0
@@ -1207,6 +1266,7 @@ def simulate_plan(
     on_run: Callable[[int, bool], None] | None = None,
     disturbance: Disturbance | None = None,
     replan: ReplanSettings | None = None,
+    ugv_replan: UgvReplanSettings | None = None,
 ) -> SimulationReport:
     """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
     with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
@@ -1227,6 +1287,12 @@ def simulate_plan(
     disturbed UGV's forecast (:mod:`problems.monitoring.replan`, :func:`_execute_replanned`), every re-plan in
     ``report.replans``. Without a disturbance the UGV is on its plan, its forecast is the plan and no re-plan
     is triggered: the runs are those without ``replan``.
+
+    ``ugv_replan`` (None: the UGV follows the plan file's plan): online re-planning of the rest of the UGV plan
+    when it falls behind (:mod:`problems.monitoring.ugv_online`, :mod:`problems.monitoring.ugv_replan`), every
+    attempt in ``report.ugv_replans``; the sorties still to come are re-planned on each adopted plan and flown
+    against it (with ``replan``, the UAVs' forecasts follow it too). Without a disturbance the UGV is on its
+    plan and nothing is re-planned: the runs are those without it.
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
@@ -1243,18 +1309,45 @@ def simulate_plan(
     prepared = [_prepare(s, traj, flyer) for s in data.sorties] if disturbance is None else []
     if replan is not None and not isinstance(replan, ReplanSettings):
         raise ValueError(f"replan must be a ReplanSettings or None, got {replan!r}")
+    if ugv_replan is not None and not isinstance(ugv_replan, UgvReplanSettings):
+        raise ValueError(f"ugv_replan must be a UgvReplanSettings or None, got {ugv_replan!r}")
     report = SimulationReport(scenario=scenario.name, runs=runs, seed=seed, model=model, execution=execution,
                               energy_max=scenario.uav.energy_max, epsilon=scenario.uav.epsilon,
-                              disturbance=disturbance, replan=replan, trace_run=trace_run)
+                              disturbance=disturbance, replan=replan, trace_run=trace_run, ugv_replan=ugv_replan)
+    online = disturbance is not None and ugv_replan is not None
     children = np.random.SeedSequence(seed).spawn(runs)
     if disturbance is not None:
         path = PlannedPath.of(traj, scenario, disturbance.control_period)
         ugv_seeds = [child.spawn(1)[0] for child in children]
         batch: list[ActualUgv] = []
+    if online:
+        from problems.monitoring.ugv_online import drive_replanned
+        from problems.monitoring.ugv_replan import UgvReplanner, UgvSchedule
+
+        schedule = UgvSchedule(data.ugv.t, data.ugv.X, data.ugv.U, dict(data.windows), data.gamma, data.sorties)
+        ugv_replanner = UgvReplanner.of(scenario, schedule.T_f)
     for run, child in enumerate(children):
         rng = np.random.default_rng(child)
         failed = False
-        if disturbance is not None:
+        likes: list[TargetSortie | None] = [None] * len(data.sorties)
+        if online:
+            urun = drive_replanned(scenario, schedule, traj, path, disturbance, np.random.default_rng(ugv_seeds[run]),
+                                   ugv_replan, ugv_replanner, run)
+            first = urun.segments[0].actual
+            if run == trace_run:
+                report.traced_ugv = first
+                report.traced_tracks = [(float(seg.schedule.t[0]), seg.schedule.t, seg.schedule.X)
+                                        for seg in urun.segments[1:]]
+            report.ugv.append(UgvOutcome(run=run, arrival=urun.arrival, lateness=urun.lateness,
+                                         deviation=urun.deviation, stops=len(urun.stops),
+                                         stopped=float(sum(d for _a, d in urun.stops))))
+            report.ugv_replans.extend(urun.records)
+            pairs = urun.sorties()
+            prepared = [_prepare_disturbed(s, seg.flight, seg.actual, flyer) for s, seg in pairs]
+            likes = [data.sorties[i] if seg.step > 0 else None for i, (_s, seg) in enumerate(pairs)]
+            if replan is not None:
+                per_sortie = [_Forecasts.of(seg.path, seg.actual, [s]) for s, seg in pairs]
+        elif disturbance is not None:
             if run % DRIVE_BATCH == 0:
                 seeds = ugv_seeds[run:run + DRIVE_BATCH]
                 batch = drive(path, disturbance, [np.random.default_rng(q) for q in seeds])
@@ -1267,12 +1360,11 @@ def simulate_plan(
             prepared = [_prepare_disturbed(s, traj, actual, flyer) for s in data.sorties]
             forecasts = _Forecasts.of(path, actual, data.sorties) if replan is not None else None
         for i, prep in enumerate(prepared):
-            draw = _draw(model, rng, prep.plan, scenario.uav.energy_max)
+            draw = _draw(model, rng, prep.plan, scenario.uav.energy_max, like=likes[i])
             if replan is not None and disturbance is not None:
+                where = functools.partial(per_sortie[i].at, 0) if online else functools.partial(forecasts.at, i)
                 outcome = _execute_replanned(prep, draw, run, scenario, data, flyer, run == trace_run, replan,
-                                             functools.partial(forecasts.at, i), functools.partial(Replanner.of,
-                                                                                                   scenario),
-                                             report.replans)
+                                             where, functools.partial(Replanner.of, scenario), report.replans)
             else:
                 outcome = _execute(prep, draw, run, scenario, data, flyer, execution, run == trace_run)
             report.outcomes.append(outcome)
@@ -1347,6 +1439,7 @@ def main_simulate(
     disturbance: Disturbance | None = None,
     replan: ReplanSettings | None = None,
     record_run: int = 0,
+    ugv_replan: UgvReplanSettings | None = None,
 ) -> int:
     """``ptr-mission simulate SCENARIO PLAN [--runs N] [--seed S] [--out DIR] [--record-run R]``: print the table
     (and, with ``out_dir``, write ``out_dir/simulation_energy.png`` and the run record of run ``record_run``,
@@ -1377,7 +1470,7 @@ def main_simulate(
     try:
         with progress_bar(total=runs, desc="simulate", unit="run") as bar:
             report = simulate_plan(scenario, plan, runs=runs, seed=seed, on_run=on_run, disturbance=disturbance,
-                                   replan=replan, trace_run=record_run)
+                                   replan=replan, trace_run=record_run, ugv_replan=ugv_replan)
     except SimulationInputError as err:
         print(f"error: {plan_path}: {err}", file=sys.stderr)
         return 2

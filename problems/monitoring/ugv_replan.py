@@ -5,17 +5,21 @@ side).
     attempt = replanner.solve(schedule, t_d, x_d, lateness, free_at)
     attempt.adopted, attempt.schedule, attempt.sorties, attempt.record(...)
 
-**The problem.** At time ``t_d`` the UGV is at ``x_d``, inside interval ``k`` of the plan in force
-(``t_k <= t_d < t_(k+1)``). The rest of (26) has the plan's remaining nodes ``k+1..N`` behind a new first node
-(the UGV's state at ``t_d``, the runtime constant ``"x0"``): ``N - k`` intervals, the windows still to come at
-their node indices less ``k``, each keeping its R_K constraints (25) and the path's (20) with the ``gamma_e``
-already promised (fixed: :class:`problems.monitoring.ugv.RestOfPlan`), its least duration (20), the obstacles
-(6), the bounds (19) and the final state, minimizing (26a) (:func:`ugv.ugv_problem` with ``rest``). A window
-under way is never broken: the simulation re-plans only when no UAV is out (between one cluster's recoveries
-and the next's first launch), so every window is either over or still to come.
+**The problem.** At time ``t_d`` the UGV is at ``x_d``, where the plan in force was at ``tau = t_d -
+lateness`` (the time the plan passed the UGV's projection on the planned path), inside the plan's interval
+``k`` (``t_k <= tau < t_(k+1)``). The rest of (26) has the plan's remaining nodes ``k+1..N`` behind a new
+first node (the UGV's state at ``t_d``, the runtime constant ``"x0"``): ``N - k`` intervals, the windows still
+to come at their node indices less ``k``, each keeping its R_K constraints (25) and the path's (20) with the
+``gamma_e`` already promised (fixed: :class:`problems.monitoring.ugv.RestOfPlan`), its least duration (20),
+the obstacles (6), the bounds (19) and the final state, minimizing (26a) (:func:`ugv.ugv_problem` with
+``rest``). A window under way is never broken: the simulation re-plans only when no UAV is out nor about to
+launch (between one cluster's recoveries and, less the deadline, the next's first launch), so every window is
+either over or still to come.
 
-**Warm start.** The remaining plan itself: its nodes ``k+1..N`` and inputs, the first interval ``t_(k+1) -
-t_d`` stretched by the UGV's lateness (the time it needs to get back to node ``k+1``).
+**Warm start.** The remaining plan itself from where the UGV is along it: the nodes ``k+1..N`` and their
+inputs, the first interval what is left of the plan's interval ``k`` after ``tau`` (``t_(k+1) - tau``). For a
+UGV that has only been held up (a stop) this is the plan delayed by the lateness, which PTR refines in a few
+iterations.
 
 **Compiled once per shape.** A solver is built (JAX compilation, the CVXPY subproblem) the first time a shape is
 needed: the number of remaining intervals, the remaining windows' node indices, the fixed budgets; then kept
@@ -60,10 +64,12 @@ if TYPE_CHECKING:  # ptr (JAX) and the solvers are imported by the first UgvRepl
     from problems.monitoring.recovery import RecoveryPlanner
 
 PERIOD = 600.0  # s between the fixed decision times
+PERIOD_LATENESS = 2.0  # s behind the plan below which a fixed decision time keeps the plan
 LATENESS = 20.0  # s behind the plan that triggers a re-plan
 RETRY = 60.0  # s before a lateness re-plan is tried again after one
 CHECK_EVERY = 5.0  # s between two looks at the UGV's lateness
 DEADLINE = 10.0  # s of wall time; a re-plan is adopted this long after its start state (simulated)
+SETTLE = 30.0  # s after the adoption before a re-planned launch: the UGV's controller settles on the new plan
 HORIZON_MARGIN = 3600.0  # s of launch times beyond the plan's T_f the launch solver (29) allows
 CHECK_SAMPLES = 50  # instants per interval where the checker samples the path
 MIN_FIRST = 2.0  # s, the least first interval of the warm start
@@ -80,19 +86,23 @@ class UgvReplanSettings:
     """When the rest of the UGV plan is re-planned (module docstring). Units: seconds."""
 
     period: float = PERIOD
+    period_lateness: float = PERIOD_LATENESS
     lateness: float = LATENESS
     retry: float = RETRY
     check_every: float = CHECK_EVERY
     deadline: float = DEADLINE
+    settle: float = SETTLE
 
     def __post_init__(self) -> None:
-        for key in ("period", "lateness", "retry", "check_every", "deadline"):
+        for key in ("period", "period_lateness", "lateness", "retry", "check_every", "deadline", "settle"):
             _positive(getattr(self, key), key)
 
     def describe(self) -> str:
-        return (f"UGV re-planning: every {self.period:g} s and when more than {self.lateness:g} s behind the plan "
+        return (f"UGV re-planning: every {self.period:g} s when more than {self.period_lateness:g} s behind the "
+                f"plan, and when more than {self.lateness:g} s behind "
                 f"(looked at every {self.check_every:g} s, retried after {self.retry:g} s), only while no UAV is "
-                f"out; adopted {self.deadline:g} s after its start if solved and checked by then")
+                f"out; adopted {self.deadline:g} s after its start if solved and checked by then, its launches "
+                f"{self.settle:g} s later at the earliest")
 
 
 @dataclass(frozen=True)
@@ -133,6 +143,8 @@ class UgvReplanRecord:
     intervals: int
     T_f: float
     T_f_before: float
+    #: Not adopted, and the launches held for it were re-planned on the plan in force instead.
+    held: bool = False
 
     @property
     def adopted(self) -> bool:
@@ -156,12 +168,13 @@ class UgvAttempt:
     def adopted(self) -> bool:
         return self.schedule is not None
 
-    def record(self, run: int, t: float, reason: str, lateness: float, before: UgvSchedule) -> UgvReplanRecord:
+    def record(self, run: int, t: float, reason: str, lateness: float, before: UgvSchedule,
+               held: bool = False) -> UgvReplanRecord:
         return UgvReplanRecord(run=run, t=t, reason=reason, lateness=lateness, solve_s=self.solve_s,
                                compile_s=self.compile_s, check_s=self.check_s, status=self.status,
                                ptr_status=self.ptr_status, iterations=self.iterations, intervals=self.intervals,
                                T_f=self.schedule.T_f if self.schedule is not None else math.nan,
-                               T_f_before=before.T_f)
+                               T_f_before=before.T_f, held=held)
 
 
 @dataclass
@@ -182,27 +195,31 @@ class RestOfPlanProblem:
     guess: Any  # ptr.Guess
 
 
-def rest_problem(scenario: Scenario, schedule: UgvSchedule, t_d: float, x_d: np.ndarray,
-                 lateness: float) -> RestOfPlanProblem | None:
-    """The rest's data (module docstring), or None when nothing is left to re-plan (past the last node, or no
-    window to come)."""
+def rest_problem(scenario: Scenario, schedule: UgvSchedule, t_d: float, x_d: np.ndarray, tau: float,
+                 done: frozenset[int] = frozenset()) -> RestOfPlanProblem | None:
+    """The rest's data (module docstring) from the UGV's state ``x_d`` at ``t_d``, where the plan in force was
+    at ``tau <= t_d`` (the UGV's progress: ``t_d - tau`` is its lateness); the clusters ``done`` are over. None
+    when nothing is left to re-plan (past the last node, no window to come, or a window to come whose first
+    node the UGV has already passed)."""
     import ptr
 
     t, X, U = schedule.t, schedule.X, schedule.U
-    if not t_d < t[-1]:
+    tau = float(min(max(tau, t[0]), t_d))
+    if not tau < t[-1]:
         return None
-    k = int(np.clip(np.searchsorted(t, t_d, side="right") - 1, 0, t.size - 2))
-    coming = [c for c, (k1, _k2) in sorted(schedule.windows.items(), key=lambda kv: kv[1][0]) if k1 >= k + 1]
-    if not coming:
+    k = int(np.clip(np.searchsorted(t, tau, side="right") - 1, 0, t.size - 2))
+    coming = [c for c, _w in sorted(schedule.windows.items(), key=lambda kv: kv[1][0]) if c not in done]
+    if not coming or any(schedule.windows[c][0] < k + 1 for c in coming):
         return None
     windows = tuple((schedule.windows[c][0] - k, schedule.windows[c][1] - k) for c in coming)
     clusters = tuple(dataclasses.replace(scenario.clusters[c], index=i, window=w)
                      for i, (c, w) in enumerate(zip(coming, windows, strict=True)))
     rest = dataclasses.replace(scenario, N=t.size - 1 - k, T0=float(t_d), ugv_start=np.asarray(x_d, float).copy(),
                                clusters=clusters)
-    h = (t_d - t[k]) / (t[k + 1] - t[k])
+    h = (tau - t[k]) / (t[k + 1] - t[k])
     u_d = (1 - h) * U[k] + h * U[k + 1]
-    first = max(float(t[k + 1] - t_d) + max(float(lateness), 0.0), MIN_FIRST)
+    # The remaining plan from where the UGV is along it: the same nodes, the first interval what is left of it.
+    first = max(float(t[k + 1] - tau), MIN_FIRST)
     guess = ptr.Guess(X=np.vstack([x_d, X[k + 1:]]), U=np.vstack([u_d, U[k + 1:]]),
                       s=np.concatenate([[first], np.diff(t[k + 1:])]), p=np.zeros(0))
     return RestOfPlanProblem(k, rest, tuple(coming), windows, guess)
@@ -272,7 +289,7 @@ class UgvReplanner:
         self.compile_s += spent
         return shape, spent
 
-    def solve(self, schedule: UgvSchedule, t_d: float, x_d: np.ndarray, lateness: float,
+    def solve(self, schedule: UgvSchedule, t_d: float, x_d: np.ndarray, tau: float, done: frozenset[int],
               free_at: dict[int, float], deadline: float, t_adopt: float) -> UgvAttempt:
         """Re-solve the rest of (26) from ``x_d`` at ``t_d`` (module docstring), check it, and re-plan the
         remaining sorties on it (launches from ``t_adopt``; ``free_at``: when each UAV is back from its last
@@ -280,7 +297,7 @@ class UgvReplanner:
         or a sortie cannot be planned."""
         import ptr
 
-        rp = rest_problem(self.scenario, schedule, t_d, x_d, lateness)
+        rp = rest_problem(self.scenario, schedule, t_d, x_d, tau, done)
         if rp is None:
             return UgvAttempt(None, "nothing to re-plan", "", 0.0, 0.0, 0.0, 0, 0)
         shape, compile_s = self._shape(rp, schedule.gamma)
@@ -313,6 +330,17 @@ class UgvReplanner:
             return failed(f"sorties: {err}", check_s)
         new = UgvSchedule(t, X, U, windows, schedule.gamma, sorties)
         return UgvAttempt(new, "adopted", result.status.label, solve_s, compile_s, check_s, result.iterations, n)
+
+    def replan_sorties(self, schedule: UgvSchedule, done: frozenset[int], free_at: dict[int, float],
+                       t_adopt: float) -> UgvSchedule | None:
+        """The plan in force with the sorties of its clusters still to come re-planned from ``t_adopt`` (launches
+        held while a re-plan was solved, which was not adopted); None when one cannot be planned."""
+        windows = {c: w for c, w in schedule.windows.items() if c not in done}
+        try:
+            sorties = self.plan_sorties(schedule.t, schedule.X, schedule.U, windows, schedule, free_at, t_adopt)
+        except ValueError:
+            return None
+        return UgvSchedule(schedule.t, schedule.X, schedule.U, windows, schedule.gamma, sorties)
 
     def plan_sorties(self, t: np.ndarray, X: np.ndarray, U: np.ndarray, windows: dict[int, tuple[int, int]],
                      schedule: UgvSchedule, free_at: dict[int, float], t_adopt: float) -> tuple[TargetSortie, ...]:
