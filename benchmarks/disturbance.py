@@ -2,7 +2,7 @@
 re-planning saves (issue 17).
 
     python -m benchmarks.disturbance [--runs 10] [--seed 0] [--plan PLAN.json] [--settings none,light,...]
-                                     [--replan off|on|both]
+                                     [--replan off|on|both|ugv|uav+ugv|sides]
 
 Plans the reference scenario once with ``ptr-mission plan`` into a temporary folder (or reads
 ``--plan``), then runs ``simulate_plan`` ``--runs`` times per disturbance setting (the same seeds,
@@ -16,6 +16,11 @@ arrival, the total monitoring time, the seconds taken. Prints a Markdown table.
 the re-plans per run, their solve time (median, max; wall seconds) and their fallbacks, and every row
 the total monitoring time against the undisturbed plan's, run by run (the ``none`` setting, simulated
 once for it).
+
+``--replan ugv`` re-plans the rest of the UGV plan online (``simulate_plan(..., ugv_replan=UgvReplanSettings())``,
+``ptr-mission simulate --replan ugv``), ``uav+ugv`` both sides, ``sides`` each setting fixed, UAV side, both
+sides. Rows with the UGV side add its re-plans per run, how many were adopted, their solve time (median,
+max; wall seconds, PTR only) and the solvers built for new shapes (count, seconds; not in the solve times).
 """
 
 from __future__ import annotations
@@ -31,8 +36,9 @@ import numpy as np
 from problems.monitoring.disturbance import Disturbance
 from problems.monitoring.replan import ReplanSettings
 from problems.monitoring.scenario import load_scenario
-from problems.monitoring.simulate import replan_summary, simulate_plan
+from problems.monitoring.simulate import replan_summary, simulate_plan, ugv_replan_summary
 from problems.monitoring.uav import CASE_STUDY
+from problems.monitoring.ugv_replan import UgvReplanSettings
 
 SETTINGS: dict[str, Disturbance | None] = {
     "none": None,
@@ -55,16 +61,21 @@ def reference_plan(out: Path) -> Path:
 
 
 def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, seed: int,
-            replan: ReplanSettings | None = None, undisturbed: list[float] | None = None) -> dict:
+            replan: ReplanSettings | None = None, undisturbed: list[float] | None = None,
+            ugv_replan: UgvReplanSettings | None = None) -> dict:
     """One setting's row; ``undisturbed``: the total monitoring time of each run without a disturbance."""
     scenario = load_scenario(CASE_STUDY)
     if replan is not None:  # the compiled solver (28), built once per process, is not counted in the time
         from problems.monitoring.replan import Replanner
 
         Replanner.of(scenario)
+    if ugv_replan is not None:  # its sortie solvers too (the UGV solvers are built per shape, and counted apart)
+        from problems.monitoring.ugv_replan import UgvReplanner
+
+        UgvReplanner.of(scenario, float(plan["ugv"]["t"][-1]))
     t0 = time.perf_counter()
     report = simulate_plan(scenario, plan, runs=runs, seed=seed, trace_run=None, disturbance=disturbance,
-                           replan=replan)
+                           replan=replan, ugv_replan=ugv_replan)
     seconds = time.perf_counter() - t0
     summary = report.runs_summary()
     ratio = (np.array([r.monitoring for r in summary]) / np.array(undisturbed)) if undisturbed else None
@@ -109,6 +120,11 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         "monitoring_ratio_min": float(ratio.min()) if ratio is not None else None,
         "replan": replan is not None,
         "replans": replan_summary(report) if replan is not None else None,
+        "ugv_replan": ugv_replan is not None,
+        "ugv_replans": ugv_replan_summary(report) if ugv_replan is not None else None,
+        "ugv_replan_records": [vars(r) for r in report.ugv_replans],
+        "lateness_runs_s": [u.lateness for u in ugv],
+        "arrival_runs_s": [u.arrival for u in ugv],
         "lost_causes": causes,
         "replan_statuses": statuses,
         "monitoring_runs_s": [r.monitoring for r in summary],
@@ -123,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plan", default=None, help="a plan of the reference scenario (default: plan it now)")
     parser.add_argument("--settings", default=",".join(SETTINGS), help=f"comma-separated, of {', '.join(SETTINGS)}")
     parser.add_argument("--out", default=None, help="also write the rows as JSON here")
-    parser.add_argument("--replan", choices=("off", "on", "both"), default="off",
-                        help="simulate without online re-planning (default), with it, or both")
+    parser.add_argument("--replan", choices=("off", "on", "both", "ugv", "uav+ugv", "sides"), default="off",
+                        help="simulate without online re-planning (default), with the UAV side (on), both of these, "
+                             "with the UGV side (ugv), both sides (uav+ugv), or fixed, UAV side and both sides")
     args = parser.parse_args(argv)
     names = args.settings.split(",")
     for n in names:
@@ -134,7 +151,10 @@ def main(argv: list[str] | None = None) -> int:
         plan_path = Path(args.plan) if args.plan else reference_plan(Path(tmp) / "reference")
         plan = json.loads(plan_path.read_text())
     rows = []
-    modes = {"off": (None,), "on": (ReplanSettings(),), "both": (None, ReplanSettings())}[args.replan]
+    uav, ugv = ReplanSettings(), UgvReplanSettings()
+    modes = {"off": ((None, None),), "on": ((uav, None),), "both": ((None, None), (uav, None)),
+             "ugv": ((None, ugv),), "uav+ugv": ((uav, ugv),),
+             "sides": ((None, None), (uav, None), (uav, ugv))}[args.replan]
     undisturbed = None
     if args.replan != "off":
         base = measure(plan, "none", None, args.runs, args.seed)
@@ -144,11 +164,12 @@ def main(argv: list[str] | None = None) -> int:
           "(recovery / energy / envelope / launch) | over E_max median / max [J] | lateness mean / max [s] "
           "| off path max [m] | arrival mean [s] "
           "| monitoring mean [s] | vs undisturbed mean / min | re-plans per run | solve median / max [s] "
-          "| fallbacks / late | time [s] |")
-    print("| --- " * 18 + "|")
+          "| fallbacks / late | UGV re-plans per run / adopted | UGV solve median / max [s] | UGV solvers built "
+          "[s] | time [s] |")
+    print("| --- " * 21 + "|")
     for n in names:
-        for replan in modes:
-            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed)
+        for replan, ugv_replan in modes:
+            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed, ugv_replan)
             rows.append(row)
             f = row["failures"]
             arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"
@@ -157,16 +178,22 @@ def main(argv: list[str] | None = None) -> int:
             r = row["replans"]
             rp = (f"{r['count'] / args.runs:.1f} | {r['solve_median_s']:.3f} / {r['solve_max_s']:.3f} | "
                   f"{r['fallback']} / {r['late']}") if r else "- | - | -"
-            print(f"| {n} | {'on' if row['replan'] else 'off'} | {row['disturbance']} | {row['runs']} | "
+            u = row["ugv_replans"]
+            up = (f"{u['count'] / args.runs:.2f} / {u['adopted']} | {u['solve_median_s']:.2f} / "
+                  f"{u['solve_max_s']:.2f} | {u['compiled']} ({u['compile_s']:.0f})") if u else "- | - | -"
+            side = ("UAV + UGV" if row["ugv_replan"] else "UAV") if row["replan"] else ("UGV" if row["ugv_replan"]
+                                                                                           else "off")
+            print(f"| {n} | {side} | {row['disturbance']} | {row['runs']} | "
                   f"{row['lost']} of {row['sorties']} | "
                   f"{100 * row['lost_fraction']:.1f} % | {row['runs_with_loss']} | {f['recovery']} / {f['energy']} / "
                   f"{f['envelope']} / {f['launch']} | {row['overspend_median_J']:.0f} / "
                   f"{row['overspend_max_J']:.0f} | {row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
                   f"{row['off_path_max_m']:.2f} | {arrival} | {row['monitoring_mean_s']:.1f} | {vs} | {rp} | "
-                  f"{row['seconds']:.0f} |", flush=True)
-            print(f"  lost by cause: {row['lost_causes']}; re-plans: {row['replan_statuses']}", flush=True)
+                  f"{up} | {row['seconds']:.0f} |", flush=True)
+            print(f"  lost by cause: {row['lost_causes']}; re-plans: {row['replan_statuses']}"
+                  + (f"; UGV re-plans: {u['statuses']}, by reason {u['reasons']}" if u else ""), flush=True)
     if args.out:
-        Path(args.out).write_text(json.dumps(rows, indent=1))
+        Path(args.out).write_text(json.dumps(rows, indent=1, default=float))
     return 0
 
 

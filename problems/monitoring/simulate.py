@@ -377,12 +377,13 @@ class SimulationReport:
     #: The traced run's disturbed UGV (``trace_run``; None undisturbed or without a traced run), for the run record.
     traced_ugv: ActualUgv | None = field(default=None, repr=False, compare=False)
     trace_run: int | None = None
-    #: Online re-planning of the rest of the UGV plan (None: off), every attempt in ``ugv_replans``, and the
-    #: traced run's re-planned UGV tracks (``(t_start, t, X)`` of each adopted plan), for the run record.
+    #: Online re-planning of the rest of the UGV plan (None: off), every attempt in ``ugv_replans``; the traced
+    #: run's adopted UGV plans (:class:`~problems.monitoring.ugv_replan.UgvSchedule`, in order) and the sorties
+    #: it flew (each as last planned), for the run record.
     ugv_replan: UgvReplanSettings | None = None
     ugv_replans: list[UgvReplanRecord] = field(default_factory=list)
-    traced_tracks: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list, repr=False,
-                                                                       compare=False)
+    traced_tracks: list[Any] = field(default_factory=list, repr=False, compare=False)
+    traced_sorties: list[TargetSortie] = field(default_factory=list, repr=False, compare=False)
 
     def lost(self, run: int | None = None) -> int:
         """Rendezvous lost (a sortie with a ``recovery`` or ``energy`` failure), in ``run`` or in all runs."""
@@ -1336,8 +1337,9 @@ def simulate_plan(
             first = urun.segments[0].actual
             if run == trace_run:
                 report.traced_ugv = first
-                report.traced_tracks = [(float(seg.schedule.t[0]), seg.schedule.t, seg.schedule.X)
-                                        for seg in urun.segments[1:]]
+                report.traced_tracks = [b.schedule for a, b in itertools.pairwise(urun.segments)
+                                        if b.path is not a.path]
+                report.traced_sorties = [s for s, _seg in urun.sorties()]
             report.ugv.append(UgvOutcome(run=run, arrival=urun.arrival, lateness=urun.lateness,
                                          deviation=urun.deviation, stops=len(urun.stops),
                                          stopped=float(sum(d for _a, d in urun.stops))))

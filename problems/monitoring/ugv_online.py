@@ -121,16 +121,18 @@ def drive_replanned(scenario: Scenario, schedule: UgvSchedule, flight: UgvFlight
         if pending is not None or k % every or drv.arrived[0] >= 0:
             continue
         cur = segments[-1].schedule
-        if not t < cur.T_f or any(s.t_l <= t < s.t_r and s.index not in held for s in cur.sorties):
-            continue  # a UAV is out: its window is not broken
+        if not t < cur.T_f:
+            continue
         reached = float(drv.path.time_reaching(np.array([drv.arcs[k, 0] + ARRIVAL_RADIUS]))[0])
         lateness = t - reached
-        moving = drv.record[k, 0, 3] > MOVING
         due = [s.index for s in cur.sorties if s.index not in held and t <= s.t_l < t + settings.check_every]
-        if t >= next_period and lateness <= settings.period_lateness:  # on time: the plan is kept
-            next_period = t + settings.period
         if due and lateness > settings.period_lateness:
             held |= set(due)  # not launched from a UGV behind its plan: re-planned first
+        if any(s.t_l <= t < s.t_r and s.index not in held for s in cur.sorties):
+            continue  # a UAV is out: its window is not broken
+        moving = drv.record[k, 0, 3] > MOVING
+        if t >= next_period and lateness <= settings.period_lateness:  # on time: the plan is kept
+            next_period = t + settings.period
         if not moving:
             continue  # stopped: a re-plan from here cannot know when it drives again
         if held:
