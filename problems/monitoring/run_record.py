@@ -25,7 +25,13 @@ Contents, all times absolute [s], positions [m], energies [J]:
   (end of monitoring ``t_depart``, departure ``t_leave``), how it returned, the energies, the rendezvous
   level, whether the rendezvous was lost and why, the failures' messages, the flown path and the energy
   spent (flight and monitoring draw) over the sortie; ``replans``, every re-plan of the run (time, why,
-  wall solve time, status, adopted, fallback to the law (27), iterations, forecast move).
+  wall solve time, status, adopted, fallback to the law (27), iterations, forecast move);
+  ``ugv_replans``, every re-plan of the rest of the UGV plan (time, why, lateness, wall solve and
+  solver-building time, status, adopted, whether launches held for it were re-planned on the plan in force,
+  PTR's status and iterations, intervals, the final time before and after), and ``ugv_tracks``, each adopted
+  UGV plan's nodes (``t_start``, ``t``, ``x``, ``y``; empty without one). The UGV side's keys are empty lists
+  (``summary.ugv_replans`` and ``simulation.ugv_replan`` null) when it is off; a reader of an older record
+  without them reads them as such.
 """
 
 from __future__ import annotations
@@ -129,6 +135,14 @@ def _replan(r: Any) -> dict[str, Any]:
             "moved": _f(r.moved, 3), "energy": _f(r.energy, 3), "T": _f(r.T, 3), "goal": _list(r.goal, 3)}
 
 
+def _ugv_replan(r: Any) -> dict[str, Any]:
+    return {"t": _f(r.t), "reason": r.reason, "lateness": _f(r.lateness, 3), "solve_s": _f(r.solve_s, 5),
+            "compile_s": _f(r.compile_s, 3), "check_s": _f(r.check_s, 4), "status": r.status,
+            "adopted": bool(r.adopted), "held": bool(r.held), "ptr_status": r.ptr_status,
+            "iterations": int(r.iterations), "intervals": int(r.intervals), "T_f": _f(r.T_f, 3),
+            "T_f_before": _f(r.T_f_before, 3)}
+
+
 def _plain(summary: Mapping[str, Any]) -> dict[str, Any]:
     return {k: (_plain(v) if isinstance(v, Mapping) else (_f(v, 6) if isinstance(v, float) else v))
             for k, v in summary.items()}
@@ -138,7 +152,7 @@ def run_record(report: Any, plan: Mapping[str, Any]) -> dict[str, Any]:
     """The record (``ptr-mission-run/1``) of a :class:`~problems.monitoring.simulate.SimulationReport` whose
     ``trace_run`` was kept (``simulate_plan(..., trace_run=r)``); ``plan`` the parsed plan it executed.
     ``ValueError`` when the report kept no run."""
-    from problems.monitoring.simulate import replan_summary
+    from problems.monitoring.simulate import replan_summary, ugv_replan_summary
 
     r = report.trace_run
     mine = [o for o in report.outcomes if o.run == r]
@@ -159,10 +173,15 @@ def run_record(report: Any, plan: Mapping[str, Any]) -> dict[str, Any]:
     per_run = {}
     for rec in report.replans:
         per_run[rec.run] = per_run.get(rec.run, 0) + 1
+    ugv_records = getattr(report, "ugv_replans", [])
+    ugv_per_run: dict[int, int] = {}
+    for rec in ugv_records:
+        ugv_per_run[rec.run] = ugv_per_run.get(rec.run, 0) + 1
+    ugv_settings = getattr(report, "ugv_replan", None)
     for row in report.runs_summary():
         u = row.ugv
         runs.append({"run": row.run, "sorties": row.sorties, "lost": row.lost, "monitoring": _f(row.monitoring, 3),
-                     "replans": per_run.get(row.run, 0),
+                     "replans": per_run.get(row.run, 0), "ugv_replans": ugv_per_run.get(row.run, 0),
                      "ugv": None if u is None else {
                          "arrival": None if u.arrival is None else _f(u.arrival, 3), "lateness": _f(u.lateness, 3),
                          "deviation": _f(u.deviation, 3), "stops": u.stops, "stopped": _f(u.stopped, 3)}})
@@ -181,11 +200,14 @@ def run_record(report: Any, plan: Mapping[str, Any]) -> dict[str, Any]:
             "disturbance_text": None if report.disturbance is None else report.disturbance.describe(),
             "replan": None if report.replan is None else asdict(report.replan),
             "replan_text": None if report.replan is None else report.replan.describe(),
+            "ugv_replan": None if ugv_settings is None else asdict(ugv_settings),
+            "ugv_replan_text": None if ugv_settings is None else ugv_settings.describe(),
         },
         "summary": {
             "sorties": len(report.outcomes), "lost": report.lost(), "lost_because": counts,
             "failures": report.counts(), "failed_runs": report.failed_runs,
             "replans": _plain(replan_summary(report)) if report.replan is not None else None,
+            "ugv_replans": _plain(ugv_replan_summary(report)) if ugv_settings is not None else None,
         },
         "runs": runs,
         "run": {
@@ -194,6 +216,9 @@ def run_record(report: Any, plan: Mapping[str, Any]) -> dict[str, Any]:
             "ugv": None if actual is None else _ugv(actual, T0, t_end),
             "sorties": [_sortie(o) for o in mine],
             "replans": [_replan(x) for x in report.replans if x.run == r],
+            "ugv_replans": [_ugv_replan(x) for x in ugv_records if x.run == r],
+            "ugv_tracks": [{"t_start": _f(sch.t[0]), "t": _list(sch.t, 3), "x": _list(sch.X[:, 0], 3),
+                            "y": _list(sch.X[:, 1], 3)} for sch in getattr(report, "traced_tracks", [])],
         },
     }
 
@@ -269,6 +294,14 @@ def check_run_record(record: Any, plan: Mapping[str, Any] | None = None) -> dict
         _need(s, "failures", where, list)
         _series(_need(s, "flight", where, dict), where + "flight.", ("t", "x", "y"))
         _series(_need(s, "energy_trace", where, dict), where + "energy_trace.", ("t", "e"))
+    for i, x in enumerate(run.get("ugv_replans", [])):
+        where = f"run.ugv_replans[{i}]."
+        _need(x, "t", where, (int, float))
+        for k in ("reason", "status"):
+            _need(x, k, where, str)
+        _need(x, "adopted", where, bool)
+    for i, x in enumerate(run.get("ugv_tracks", [])):
+        _series(x, f"run.ugv_tracks[{i}].", ("t", "x", "y"))
     for i, x in enumerate(_need(run, "replans", "run.", list)):
         where = f"run.replans[{i}]."
         for k in ("sortie", "target", "uav"):

@@ -30,6 +30,7 @@ from problems.monitoring.simulate import (
     simulate_plan,
 )
 from problems.monitoring.ugv_forecast import forecast
+from problems.monitoring.ugv_replan import UgvReplanSettings
 from tests.problems.monitoring.test_check import SCENARIO, build_plan, to_toml
 
 LOW = MonitoringModel(low=0.2, high=0.3, noise=0.2)  # far below break-even: nobody runs out before t_e
@@ -81,6 +82,13 @@ def test_without_disturbance_replan_changes_nothing(scenario: Scenario, plan: di
         assert _key(with_replan) == _key(without)
         assert with_replan.replans == [] and with_replan.lost() == without.lost() == 0
         assert "nothing re-planned" in format_simulation(with_replan)
+        # The UGV side (re-planning the rest of the UGV plan), alone and with the UAV side.
+        for replan in (None, ReplanSettings()):
+            with_ugv = simulate_plan(scenario, plan, runs=3, seed=2, model=model, replan=replan,
+                                     ugv_replan=UgvReplanSettings())
+            assert _key(with_ugv) == _key(without)
+            assert with_ugv.ugv_replans == [] and with_ugv.replans == []
+            assert "nothing re-planned" in format_simulation(with_ugv)
 
 
 def test_an_undisturbed_ugv_triggers_no_replan(scenario: Scenario, plan: dict) -> None:

@@ -200,3 +200,27 @@ def test_an_undisturbed_ugv_is_not_replanned(slow: Scenario, plan: dict) -> None
         assert (a.t_l, a.t_r) == (b.t_l, b.t_r)
         assert a.t_depart == pytest.approx(b.t_depart, abs=1e-6)
         assert a.energy_total == pytest.approx(b.energy_total, abs=1e-3)
+
+
+def test_settings_and_the_command_line(tmp_path, plan: dict, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from problems.monitoring.cli import main
+    from tests.problems.monitoring.test_check import SCENARIO, to_toml
+
+    for key in ("period", "lateness", "deadline", "settle"):
+        with pytest.raises(ValueError, match=rf"UgvReplanSettings\.{key}"):
+            UgvReplanSettings(**{key: 0.0})
+    scenario_file, plan_file = tmp_path / "s.toml", tmp_path / "plan.json"
+    scenario_file.write_text(to_toml(SCENARIO))
+    plan_file.write_text(json.dumps(plan))
+    args = ["simulate", str(scenario_file), str(plan_file), "--runs", "1"]
+    assert main([*args, "--replan-ugv-lateness", "-3"]) == 2
+    err = capsys.readouterr().err
+    assert "--replan-ugv-lateness" in err and err.count("\n") == 1
+    with pytest.raises(SystemExit) as exit_:
+        main([*args, "--replan", "sideways"])
+    assert exit_.value.code == 2 and "--replan" in capsys.readouterr().err
+    for side in ("ugv", "both"):
+        assert main([*args, "--replan", side]) == 0
+        assert "nothing re-planned" in capsys.readouterr().out
