@@ -62,7 +62,7 @@ def reference_plan(out: Path) -> Path:
 
 def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, seed: int,
             replan: ReplanSettings | None = None, undisturbed: list[float] | None = None,
-            ugv_replan: UgvReplanSettings | None = None) -> dict:
+            ugv_replan: UgvReplanSettings | None = None, only: list[int] | None = None) -> dict:
     """One setting's row; ``undisturbed``: the total monitoring time of each run without a disturbance."""
     scenario = load_scenario(CASE_STUDY)
     if replan is not None:  # the compiled solver (28), built once per process, is not counted in the time
@@ -75,10 +75,11 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         UgvReplanner.of(scenario, float(plan["ugv"]["t"][-1]))
     t0 = time.perf_counter()
     report = simulate_plan(scenario, plan, runs=runs, seed=seed, trace_run=None, disturbance=disturbance,
-                           replan=replan, ugv_replan=ugv_replan)
+                           replan=replan, ugv_replan=ugv_replan, only=only)
     seconds = time.perf_counter() - t0
-    summary = report.runs_summary()
-    ratio = (np.array([r.monitoring for r in summary]) / np.array(undisturbed)) if undisturbed else None
+    summary = [r for r in report.runs_summary() if only is None or r.run in only]
+    ratio = (np.array([r.monitoring for r in summary]) / np.array([undisturbed[r.run] for r in summary])
+             if undisturbed else None)
     sorties = sum(r.sorties for r in summary)
     lost = sum(r.lost for r in summary)
     ugv = [r.ugv for r in summary if r.ugv is not None]
@@ -127,7 +128,8 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         "arrival_runs_s": [u.arrival for u in ugv],
         "lost_causes": causes,
         "replan_statuses": statuses,
-        "monitoring_runs_s": [r.monitoring for r in summary],
+        "monitoring_runs_s": [r.monitoring for r in report.runs_summary()],
+        "lost_runs": {r.run: r.lost for r in summary},
         "seconds": seconds,
     }
 
@@ -139,11 +141,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plan", default=None, help="a plan of the reference scenario (default: plan it now)")
     parser.add_argument("--settings", default=",".join(SETTINGS), help=f"comma-separated, of {', '.join(SETTINGS)}")
     parser.add_argument("--out", default=None, help="also write the rows as JSON here")
+    parser.add_argument("--chunk", default=None, metavar="I/K",
+                        help="simulate only the runs r with r %% K == I (to split the runs across processes; each run "
+                             "is the same as in the whole set)")
     parser.add_argument("--replan", choices=("off", "on", "both", "ugv", "uav+ugv", "sides"), default="off",
                         help="simulate without online re-planning (default), with the UAV side (on), both of these, "
                              "with the UGV side (ugv), both sides (uav+ugv), or fixed, UAV side and both sides")
     args = parser.parse_args(argv)
     names = args.settings.split(",")
+    only = None
+    if args.chunk:
+        i, k = (int(x) for x in args.chunk.split("/"))
+        only = [r for r in range(args.runs) if r % k == i]
     for n in names:
         if n not in SETTINGS:
             parser.error(f"--settings: unknown setting {n!r} (known: {', '.join(SETTINGS)})")
@@ -169,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- " * 21 + "|")
     for n in names:
         for replan, ugv_replan in modes:
-            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed, ugv_replan)
+            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed, ugv_replan, only)
             rows.append(row)
             f = row["failures"]
             arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"

@@ -1268,6 +1268,7 @@ def simulate_plan(
     disturbance: Disturbance | None = None,
     replan: ReplanSettings | None = None,
     ugv_replan: UgvReplanSettings | None = None,
+    only: Sequence[int] | None = None,
 ) -> SimulationReport:
     """Execute ``plan`` (a parsed ``plan.json``) ``runs`` times, Algorithm 1 steps 5-14, each run
     with its own monitoring draws (:class:`MonitoringModel`), and check every sortie (module docstring).
@@ -1294,6 +1295,9 @@ def simulate_plan(
     attempt in ``report.ugv_replans``; the sorties still to come are re-planned on each adopted plan and flown
     against it (with ``replan``, the UAVs' forecasts follow it too). Without a disturbance the UGV is on its
     plan and nothing is re-planned: the runs are those without it.
+
+    ``only``: simulate these runs only (each the same as in the whole set; for splitting a benchmark across
+    processes); the report's per-run summaries then list the others empty.
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}")
@@ -1327,7 +1331,10 @@ def simulate_plan(
 
         schedule = UgvSchedule(data.ugv.t, data.ugv.X, data.ugv.U, dict(data.windows), data.gamma, data.sorties)
         ugv_replanner = UgvReplanner.of(scenario, schedule.T_f)
+    batch_of = -1
     for run, child in enumerate(children):
+        if only is not None and run not in only:
+            continue
         rng = np.random.default_rng(child)
         failed = False
         likes: list[TargetSortie | None] = [None] * len(data.sorties)
@@ -1350,8 +1357,9 @@ def simulate_plan(
             if replan is not None:
                 per_sortie = [_Forecasts.of(seg.path, seg.actual, [s]) for s, seg in pairs]
         elif disturbance is not None:
-            if run % DRIVE_BATCH == 0:
-                seeds = ugv_seeds[run:run + DRIVE_BATCH]
+            if run // DRIVE_BATCH != batch_of:
+                batch_of = run // DRIVE_BATCH
+                seeds = ugv_seeds[batch_of * DRIVE_BATCH:(batch_of + 1) * DRIVE_BATCH]
                 batch = drive(path, disturbance, [np.random.default_rng(q) for q in seeds])
             actual = batch[run % DRIVE_BATCH]
             if run == trace_run:
