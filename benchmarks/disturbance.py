@@ -134,6 +134,60 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
     }
 
 
+def merge(paths: list[str], plan: dict) -> list[str]:
+    """The Markdown rows of the ``--out`` files of chunked runs (``--chunk``), one per setting and mode: the
+    rendezvous lost (by cause), the total monitoring against the undisturbed runs' (simulated here once), the UAV
+    side's re-plans and the UGV side's (count, adopted, solve time median and max over all of them, solvers
+    built), the lateness."""
+    groups: dict[tuple, list[dict]] = {}
+    for path in paths:
+        for row in json.loads(Path(path).read_text()):
+            groups.setdefault((row["setting"], row["replan"], row.get("ugv_replan", False)), []).append(row)
+    out = ["| setting | replan | runs | rendezvous lost | lost by cause: launch / recovery / energy < 100 J / >= 100 J "
+           "| monitoring mean [s] | vs undisturbed mean / min | UAV re-plans per run | UAV solve median / max [s] "
+           "| UGV re-plans per run (adopted) | UGV re-plans by reason | UGV statuses | UGV solve median / max [s] "
+           "| UGV solvers built (s) | lateness mean / max [s] |", "| --- " * 15 + "|"]
+    base = None
+    for (name, replan, ugv_replan), rows in groups.items():
+        runs = sorted({int(k) for r in rows for k in r["lost_runs"]})
+        if base is None:
+            base = measure(plan, "none", None, rows[0]["runs"], 0)["monitoring_runs_s"]
+        mon = {int(k): r["monitoring_runs_s"][int(k)] for r in rows for k in r["lost_runs"]}
+        ratio = np.array([mon[k] / base[k] for k in runs])
+        lost = sum(r["lost"] for r in rows)
+        sorties = sum(r["sorties"] for r in rows)
+        causes = {c: sum(r["lost_causes"][c] for r in rows) for c in rows[0]["lost_causes"]}
+        late = [x for r in rows for x in r["lateness_runs_s"]]
+        uav = "- | -"
+        if replan:
+            count = sum(r["replans"]["count"] for r in rows)
+            uav = (f"{count / len(runs):.1f} | {np.median([r['replans']['solve_median_s'] for r in rows]):.2f} "
+                   f"(chunk medians) / {max(r['replans']['solve_max_s'] for r in rows):.2f}")
+        extra = "- | - | - | - | -"
+        if ugv_replan:
+            recs = [x for r in rows for x in r["ugv_replan_records"]]
+            times = np.array([x["solve_s"] for x in recs])
+            reasons: dict[str, int] = {}
+            statuses: dict[str, int] = {}
+            for x in recs:
+                reasons[x["reason"]] = reasons.get(x["reason"], 0) + 1
+                key = x["status"].split(" (")[0].split(":")[0] + (" (held)" if x.get("held") else "")
+                statuses[key] = statuses.get(key, 0) + 1
+            built = [x["compile_s"] for x in recs if x["compile_s"] > 0]
+            extra = (f"{len(recs) / len(runs):.2f} ({sum(x['status'] == 'adopted' for x in recs)}) | "
+                     f"{', '.join(f'{k} {v}' for k, v in reasons.items())} | "
+                     f"{', '.join(f'{k} {v}' for k, v in statuses.items())} | "
+                     + (f"{np.median(times):.2f} / {times.max():.2f}" if times.size else "- / -")
+                     + f" | {len(built)} ({sum(built):.0f})")
+        side = ("UAV + UGV" if ugv_replan else "UAV") if replan else ("UGV" if ugv_replan else "off")
+        out.append(f"| {name} | {side} | {len(runs)} | {lost} of {sorties} ({100 * lost / max(sorties, 1):.1f} %) | "
+                   f"{causes['launch']} / {causes['recovery']} / {causes['energy < 100 J']} / "
+                   f"{causes['energy >= 100 J']} | {np.mean([mon[k] for k in runs]):.1f} | "
+                   f"{100 * ratio.mean():.1f} % / {100 * ratio.min():.1f} % | {uav} | {extra} | "
+                   f"{np.mean(late):.1f} / {np.max(late):.1f} |")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10)
@@ -147,7 +201,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replan", choices=("off", "on", "both", "ugv", "uav+ugv", "sides"), default="off",
                         help="simulate without online re-planning (default), with the UAV side (on), both of these, "
                              "with the UGV side (ugv), both sides (uav+ugv), or fixed, UAV side and both sides")
+    parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                        help="print the merged table of these --out files (of --chunk runs) and exit")
     args = parser.parse_args(argv)
+    if args.merge:
+        with tempfile.TemporaryDirectory() as tmp:
+            plan_path = Path(args.plan) if args.plan else reference_plan(Path(tmp) / "reference")
+            print("\n".join(merge(args.merge, json.loads(plan_path.read_text()))))
+        return 0
     names = args.settings.split(",")
     only = None
     if args.chunk:

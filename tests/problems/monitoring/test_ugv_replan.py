@@ -224,3 +224,15 @@ def test_settings_and_the_command_line(tmp_path, plan: dict, capsys: pytest.Capt
     for side in ("ugv", "both"):
         assert main([*args, "--replan", side]) == 0
         assert "nothing re-planned" in capsys.readouterr().out
+
+
+def test_only_some_runs_are_those_of_the_whole_set(slow: Scenario, plan: dict) -> None:
+    """``simulate_plan(only=...)`` (a benchmark split across processes): each run is the same as in the whole
+    set."""
+    from problems.monitoring.simulate import MonitoringModel
+
+    whole = simulate_plan(slow, plan, runs=3, seed=4, model=MonitoringModel())
+    part = simulate_plan(slow, plan, runs=3, seed=4, model=MonitoringModel(), only=[2])
+    assert {o.run for o in part.outcomes} == {2}
+    key = [(o.target, o.mode, o.t_depart, o.energy_total) for o in whole.outcomes if o.run == 2]
+    assert [(o.target, o.mode, o.t_depart, o.energy_total) for o in part.outcomes] == key
