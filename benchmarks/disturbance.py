@@ -201,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replan", choices=("off", "on", "both", "ugv", "uav+ugv", "sides"), default="off",
                         help="simulate without online re-planning (default), with the UAV side (on), both of these, "
                              "with the UGV side (ugv), both sides (uav+ugv), or fixed, UAV side and both sides")
+    parser.add_argument("--only", default=None, metavar="R,R,...",
+                        help="simulate only these runs (each the same as in the whole set)")
     parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                         help="print the merged table of these --out files (of --chunk runs) and exit")
     args = parser.parse_args(argv)
@@ -214,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.chunk:
         i, k = (int(x) for x in args.chunk.split("/"))
         only = [r for r in range(args.runs) if r % k == i]
+    if args.only:
+        only = sorted({int(x) for x in args.only.split(",")} & set(only if only is not None else range(args.runs)))
     for n in names:
         if n not in SETTINGS:
             parser.error(f"--settings: unknown setting {n!r} (known: {', '.join(SETTINGS)})")
