@@ -140,8 +140,8 @@ def _parser() -> argparse.ArgumentParser:
         ("lateness", "lateness behind the plan in force that triggers a UGV re-plan"),
         ("retry", "time before a lateness re-plan is tried again"),
         ("check_every", "time between two looks at the UGV's lateness"),
-        ("deadline", "wall time within which a UGV re-plan must be solved; it is followed this long after its "
-                     "start"),
+        ("deadline", "wall time within which a UGV re-plan must be solved"),
+        ("latency", "simulated time from a UGV re-plan's start to its adoption"),
         ("settle", "time after a UGV re-plan's adoption before its launches"),
     ):
         rp.add_argument("--replan-ugv-" + key.replace("_", "-"), dest=f"ugvreplan_{key}", type=float, default=None,

@@ -17,8 +17,9 @@ nothing is re-planned: it does not know when it drives again. Moving, a re-plan
 (``late``, not again within ``retry`` seconds). The launches held, or due while the re-plan is solved, leave on
 the re-plan when it is adopted, and otherwise are re-planned on the plan in force (the same sortie solvers;
 ``held`` in the record), in both cases ``settle`` seconds after the adoption at the earliest (the controller's
-transient onto the new plan). An adopted re-plan is followed from ``deadline`` seconds after its start (the
-solve's time, simulated: the UGV drives on along the old plan meanwhile), and its sorties replace those of the
+transient onto the new plan). An adopted re-plan is followed from ``latency`` seconds after its start (the
+solve's time, simulated: the UGV drives on along the old plan meanwhile; a re-plan must also be solved within
+``deadline`` seconds of wall time), and its sorties replace those of the
 clusters still to come. The UGV's motion does not depend on the UAVs, so the whole run of the UGV is driven
 first and the sorties are then flown against it, each under the plan it was last planned in
 (:meth:`UgvRun.sorties`): no re-plan happens while a sortie is under way.
@@ -103,7 +104,7 @@ def drive_replanned(scenario: Scenario, schedule: UgvSchedule, flight: UgvFlight
     owner = {s.index: 0 for s in schedule.sorties}
     records: list[UgvReplanRecord] = []
     every = max(round(settings.check_every / dt), 1)
-    delay = max(math.ceil(settings.deadline / dt - 1e-9), 1)
+    delay = max(math.ceil(settings.latency / dt - 1e-9), 1)
     next_period = T0 + settings.period
     next_late = T0
     held: set[int] = set()  # sorties whose launch waits for a re-plan

@@ -68,7 +68,8 @@ PERIOD_LATENESS = 2.0  # s behind the plan below which a fixed decision time kee
 LATENESS = 20.0  # s behind the plan that triggers a re-plan
 RETRY = 60.0  # s before a lateness re-plan is tried again after one
 CHECK_EVERY = 5.0  # s between two looks at the UGV's lateness
-DEADLINE = 10.0  # s of wall time; a re-plan is adopted this long after its start state (simulated)
+DEADLINE = 10.0  # s of wall time within which a re-plan must be solved
+LATENCY = 10.0  # s (simulated) from a re-plan's start state to its adoption
 SETTLE = 30.0  # s after the adoption before a re-planned launch: the UGV's controller settles on the new plan
 HORIZON_MARGIN = 3600.0  # s of launch times beyond the plan's T_f the launch solver (29) allows
 CHECK_SAMPLES = 50  # instants per interval where the checker samples the path
@@ -91,17 +92,18 @@ class UgvReplanSettings:
     retry: float = RETRY
     check_every: float = CHECK_EVERY
     deadline: float = DEADLINE
+    latency: float = LATENCY
     settle: float = SETTLE
 
     def __post_init__(self) -> None:
-        for key in ("period", "period_lateness", "lateness", "retry", "check_every", "deadline", "settle"):
+        for key in ("period", "period_lateness", "lateness", "retry", "check_every", "deadline", "latency", "settle"):
             _positive(getattr(self, key), key)
 
     def describe(self) -> str:
         return (f"UGV re-planning: every {self.period:g} s when more than {self.period_lateness:g} s behind the "
                 f"plan, and when more than {self.lateness:g} s behind "
                 f"(looked at every {self.check_every:g} s, retried after {self.retry:g} s), only while no UAV is "
-                f"out; adopted {self.deadline:g} s after its start if solved and checked by then, its launches "
+                f"out; adopted {self.latency:g} s after its start if solved within {self.deadline:g} s, its launches "
                 f"{self.settle:g} s later at the earliest")
 
 

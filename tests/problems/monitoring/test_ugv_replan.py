@@ -27,6 +27,8 @@ from problems.monitoring.ugv_replan import UgvReplanSettings, UgvSchedule, check
 from tests.problems.monitoring.test_replan import LOW, _fly_closed_form, optimized_plan
 
 STOP = Disturbance(stops=((50.0, 250.0),))  # 500 m behind from 300 s on; the plan already drives at v_max
+#: No wall-time deadline (a timed test would depend on the machine's load); the simulated latency is the default's.
+UNTIMED = UgvReplanSettings(deadline=1e9)
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +49,7 @@ def plan(slow: Scenario, law: RecoveryLaw) -> dict:
 @pytest.fixture(scope="module")
 def stopped(slow: Scenario, plan: dict) -> tuple[SimulationReport, SimulationReport]:
     fixed = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP)
-    replanned = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP,
-                              ugv_replan=UgvReplanSettings())
+    replanned = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP, ugv_replan=UNTIMED)
     return fixed, replanned
 
 
@@ -87,7 +88,7 @@ def test_a_stop_the_fixed_plan_loses_and_the_ugv_replan_saves(
     for o in replanned.outcomes:
         # The window moved at least the lateness later, and the UAV launched after the re-plan was adopted.
         assert o.t_r >= 900.0 + adopted[0].lateness - 10.0
-        assert o.t_l >= adopted[0].t + UgvReplanSettings().deadline
+        assert o.t_l >= adopted[0].t + UNTIMED.latency + UNTIMED.settle
         # The recovery flown, integrated on its own, ends within epsilon (1 m slack) of where the UGV really is.
         leg = next(s for s in replanned_sorties(replanned) if s.target == o.target).recovery
         assert leg.t[-1] == pytest.approx(o.t_r)
@@ -168,7 +169,7 @@ def test_a_ugv_replan_that_fails_the_check_is_not_adopted(
 ) -> None:
     fixed, _replanned = stopped
     monkeypatch.setattr(ugv_replan_module, "check_rest", lambda *args, **kwargs: ["[ugv.dynamics] forced"])
-    report = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP, ugv_replan=UgvReplanSettings())
+    report = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP, ugv_replan=UNTIMED)
     assert report.ugv_replans and not any(r.adopted for r in report.ugv_replans)
     assert report.ugv_replans[0].status.startswith("check: [ugv.dynamics] forced")
     assert not report.traced_tracks  # the UGV kept the plan file's plan ...
