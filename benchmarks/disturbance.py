@@ -2,7 +2,7 @@
 re-planning saves (issue 17).
 
     python -m benchmarks.disturbance [--runs 10] [--seed 0] [--plan PLAN.json] [--settings none,light,...]
-                                     [--replan off|on|both]
+                                     [--replan off|on|both|ugv|uav+ugv|sides]
 
 Plans the reference scenario once with ``ptr-mission plan`` into a temporary folder (or reads
 ``--plan``), then runs ``simulate_plan`` ``--runs`` times per disturbance setting (the same seeds,
@@ -16,6 +16,11 @@ arrival, the total monitoring time, the seconds taken. Prints a Markdown table.
 the re-plans per run, their solve time (median, max; wall seconds) and their fallbacks, and every row
 the total monitoring time against the undisturbed plan's, run by run (the ``none`` setting, simulated
 once for it).
+
+``--replan ugv`` re-plans the rest of the UGV plan online (``simulate_plan(..., ugv_replan=UgvReplanSettings())``,
+``ptr-mission simulate --replan ugv``), ``uav+ugv`` both sides, ``sides`` each setting fixed, UAV side, both
+sides. Rows with the UGV side add its re-plans per run, how many were adopted, their solve time (median,
+max; wall seconds, PTR only) and the solvers built for new shapes (count, seconds; not in the solve times).
 """
 
 from __future__ import annotations
@@ -31,8 +36,9 @@ import numpy as np
 from problems.monitoring.disturbance import Disturbance
 from problems.monitoring.replan import ReplanSettings
 from problems.monitoring.scenario import load_scenario
-from problems.monitoring.simulate import replan_summary, simulate_plan
+from problems.monitoring.simulate import replan_summary, simulate_plan, ugv_replan_summary
 from problems.monitoring.uav import CASE_STUDY
+from problems.monitoring.ugv_replan import UgvReplanSettings
 
 SETTINGS: dict[str, Disturbance | None] = {
     "none": None,
@@ -55,19 +61,25 @@ def reference_plan(out: Path) -> Path:
 
 
 def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, seed: int,
-            replan: ReplanSettings | None = None, undisturbed: list[float] | None = None) -> dict:
+            replan: ReplanSettings | None = None, undisturbed: list[float] | None = None,
+            ugv_replan: UgvReplanSettings | None = None, only: list[int] | None = None) -> dict:
     """One setting's row; ``undisturbed``: the total monitoring time of each run without a disturbance."""
     scenario = load_scenario(CASE_STUDY)
     if replan is not None:  # the compiled solver (28), built once per process, is not counted in the time
         from problems.monitoring.replan import Replanner
 
         Replanner.of(scenario)
+    if ugv_replan is not None:  # its sortie solvers too (the UGV solvers are built per shape, and counted apart)
+        from problems.monitoring.ugv_replan import UgvReplanner
+
+        UgvReplanner.of(scenario, float(plan["ugv"]["t"][-1]))
     t0 = time.perf_counter()
     report = simulate_plan(scenario, plan, runs=runs, seed=seed, trace_run=None, disturbance=disturbance,
-                           replan=replan)
+                           replan=replan, ugv_replan=ugv_replan, only=only)
     seconds = time.perf_counter() - t0
-    summary = report.runs_summary()
-    ratio = (np.array([r.monitoring for r in summary]) / np.array(undisturbed)) if undisturbed else None
+    summary = [r for r in report.runs_summary() if only is None or r.run in only]
+    ratio = (np.array([r.monitoring for r in summary]) / np.array([undisturbed[r.run] for r in summary])
+             if undisturbed else None)
     sorties = sum(r.sorties for r in summary)
     lost = sum(r.lost for r in summary)
     ugv = [r.ugv for r in summary if r.ugv is not None]
@@ -109,11 +121,71 @@ def measure(plan: dict, name: str, disturbance: Disturbance | None, runs: int, s
         "monitoring_ratio_min": float(ratio.min()) if ratio is not None else None,
         "replan": replan is not None,
         "replans": replan_summary(report) if replan is not None else None,
+        "ugv_replan": ugv_replan is not None,
+        "ugv_replans": ugv_replan_summary(report) if ugv_replan is not None else None,
+        "ugv_replan_records": [vars(r) for r in report.ugv_replans],
+        "lateness_runs_s": [u.lateness for u in ugv],
+        "arrival_runs_s": [u.arrival for u in ugv],
         "lost_causes": causes,
         "replan_statuses": statuses,
-        "monitoring_runs_s": [r.monitoring for r in summary],
+        "monitoring_runs_s": [r.monitoring for r in report.runs_summary()],
+        "lost_runs": {r.run: r.lost for r in summary},
         "seconds": seconds,
     }
+
+
+def merge(paths: list[str], plan: dict) -> list[str]:
+    """The Markdown rows of the ``--out`` files of chunked runs (``--chunk``), one per setting and mode: the
+    rendezvous lost (by cause), the total monitoring against the undisturbed runs' (simulated here once), the UAV
+    side's re-plans and the UGV side's (count, adopted, solve time median and max over all of them, solvers
+    built), the lateness."""
+    groups: dict[tuple, list[dict]] = {}
+    for path in paths:
+        for row in json.loads(Path(path).read_text()):
+            groups.setdefault((row["setting"], row["replan"], row.get("ugv_replan", False)), []).append(row)
+    out = ["| setting | replan | runs | rendezvous lost | lost by cause: launch / recovery / energy < 100 J / >= 100 J "
+           "| monitoring mean [s] | vs undisturbed mean / min | UAV re-plans per run | UAV solve median / max [s] "
+           "| UGV re-plans per run (adopted) | UGV re-plans by reason | UGV statuses | UGV solve median / max [s] "
+           "| UGV solvers built (s) | lateness mean / max [s] |", "| --- " * 15 + "|"]
+    base = None
+    for (name, replan, ugv_replan), rows in groups.items():
+        runs = sorted({int(k) for r in rows for k in r["lost_runs"]})
+        if base is None:
+            base = measure(plan, "none", None, rows[0]["runs"], 0)["monitoring_runs_s"]
+        mon = {int(k): r["monitoring_runs_s"][int(k)] for r in rows for k in r["lost_runs"]}
+        ratio = np.array([mon[k] / base[k] for k in runs])
+        lost = sum(r["lost"] for r in rows)
+        sorties = sum(r["sorties"] for r in rows)
+        causes = {c: sum(r["lost_causes"][c] for r in rows) for c in rows[0]["lost_causes"]}
+        late = [x for r in rows for x in r["lateness_runs_s"]]
+        uav = "- | -"
+        if replan:
+            count = sum(r["replans"]["count"] for r in rows)
+            uav = (f"{count / len(runs):.1f} | {np.median([r['replans']['solve_median_s'] for r in rows]):.2f} "
+                   f"(chunk medians) / {max(r['replans']['solve_max_s'] for r in rows):.2f}")
+        extra = "- | - | - | - | -"
+        if ugv_replan:
+            recs = [x for r in rows for x in r["ugv_replan_records"]]
+            times = np.array([x["solve_s"] for x in recs])
+            reasons: dict[str, int] = {}
+            statuses: dict[str, int] = {}
+            for x in recs:
+                reasons[x["reason"]] = reasons.get(x["reason"], 0) + 1
+                key = x["status"].split(" (")[0].split(":")[0] + (" (held)" if x.get("held") else "")
+                statuses[key] = statuses.get(key, 0) + 1
+            built = [x["compile_s"] for x in recs if x["compile_s"] > 0]
+            extra = (f"{len(recs) / len(runs):.2f} ({sum(x['status'] == 'adopted' for x in recs)}) | "
+                     f"{', '.join(f'{k} {v}' for k, v in reasons.items())} | "
+                     f"{', '.join(f'{k} {v}' for k, v in statuses.items())} | "
+                     + (f"{np.median(times):.2f} / {times.max():.2f}" if times.size else "- / -")
+                     + f" | {len(built)} ({sum(built):.0f})")
+        side = ("UAV + UGV" if ugv_replan else "UAV") if replan else ("UGV" if ugv_replan else "off")
+        out.append(f"| {name} | {side} | {len(runs)} | {lost} of {sorties} ({100 * lost / max(sorties, 1):.1f} %) | "
+                   f"{causes['launch']} / {causes['recovery']} / {causes['energy < 100 J']} / "
+                   f"{causes['energy >= 100 J']} | {np.mean([mon[k] for k in runs]):.1f} | "
+                   f"{100 * ratio.mean():.1f} % / {100 * ratio.min():.1f} % | {uav} | {extra} | "
+                   f"{np.mean(late):.1f} / {np.max(late):.1f} |")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,10 +195,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plan", default=None, help="a plan of the reference scenario (default: plan it now)")
     parser.add_argument("--settings", default=",".join(SETTINGS), help=f"comma-separated, of {', '.join(SETTINGS)}")
     parser.add_argument("--out", default=None, help="also write the rows as JSON here")
-    parser.add_argument("--replan", choices=("off", "on", "both"), default="off",
-                        help="simulate without online re-planning (default), with it, or both")
+    parser.add_argument("--chunk", default=None, metavar="I/K",
+                        help="simulate only the runs r with r %% K == I (to split the runs across processes; each run "
+                             "is the same as in the whole set)")
+    parser.add_argument("--replan", choices=("off", "on", "both", "ugv", "uav+ugv", "sides"), default="off",
+                        help="simulate without online re-planning (default), with the UAV side (on), both of these, "
+                             "with the UGV side (ugv), both sides (uav+ugv), or fixed, UAV side and both sides")
+    parser.add_argument("--only", default=None, metavar="R,R,...",
+                        help="simulate only these runs (each the same as in the whole set)")
+    parser.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                        help="print the merged table of these --out files (of --chunk runs) and exit")
     args = parser.parse_args(argv)
+    if args.merge:
+        with tempfile.TemporaryDirectory() as tmp:
+            plan_path = Path(args.plan) if args.plan else reference_plan(Path(tmp) / "reference")
+            print("\n".join(merge(args.merge, json.loads(plan_path.read_text()))))
+        return 0
     names = args.settings.split(",")
+    only = None
+    if args.chunk:
+        i, k = (int(x) for x in args.chunk.split("/"))
+        only = [r for r in range(args.runs) if r % k == i]
+    if args.only:
+        only = sorted({int(x) for x in args.only.split(",")} & set(only if only is not None else range(args.runs)))
     for n in names:
         if n not in SETTINGS:
             parser.error(f"--settings: unknown setting {n!r} (known: {', '.join(SETTINGS)})")
@@ -134,7 +225,10 @@ def main(argv: list[str] | None = None) -> int:
         plan_path = Path(args.plan) if args.plan else reference_plan(Path(tmp) / "reference")
         plan = json.loads(plan_path.read_text())
     rows = []
-    modes = {"off": (None,), "on": (ReplanSettings(),), "both": (None, ReplanSettings())}[args.replan]
+    uav, ugv = ReplanSettings(), UgvReplanSettings()
+    modes = {"off": ((None, None),), "on": ((uav, None),), "both": ((None, None), (uav, None)),
+             "ugv": ((None, ugv),), "uav+ugv": ((uav, ugv),),
+             "sides": ((None, None), (uav, None), (uav, ugv))}[args.replan]
     undisturbed = None
     if args.replan != "off":
         base = measure(plan, "none", None, args.runs, args.seed)
@@ -144,11 +238,12 @@ def main(argv: list[str] | None = None) -> int:
           "(recovery / energy / envelope / launch) | over E_max median / max [J] | lateness mean / max [s] "
           "| off path max [m] | arrival mean [s] "
           "| monitoring mean [s] | vs undisturbed mean / min | re-plans per run | solve median / max [s] "
-          "| fallbacks / late | time [s] |")
-    print("| --- " * 18 + "|")
+          "| fallbacks / late | UGV re-plans per run / adopted | UGV solve median / max [s] | UGV solvers built "
+          "[s] | time [s] |")
+    print("| --- " * 21 + "|")
     for n in names:
-        for replan in modes:
-            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed)
+        for replan, ugv_replan in modes:
+            row = measure(plan, n, SETTINGS[n], args.runs, args.seed, replan, undisturbed, ugv_replan, only)
             rows.append(row)
             f = row["failures"]
             arrival = f"{row['arrival_mean_s']:.1f}" if row["arrival_mean_s"] is not None else "-"
@@ -157,16 +252,22 @@ def main(argv: list[str] | None = None) -> int:
             r = row["replans"]
             rp = (f"{r['count'] / args.runs:.1f} | {r['solve_median_s']:.3f} / {r['solve_max_s']:.3f} | "
                   f"{r['fallback']} / {r['late']}") if r else "- | - | -"
-            print(f"| {n} | {'on' if row['replan'] else 'off'} | {row['disturbance']} | {row['runs']} | "
+            u = row["ugv_replans"]
+            up = (f"{u['count'] / args.runs:.2f} / {u['adopted']} | {u['solve_median_s']:.2f} / "
+                  f"{u['solve_max_s']:.2f} | {u['compiled']} ({u['compile_s']:.0f})") if u else "- | - | -"
+            side = ("UAV + UGV" if row["ugv_replan"] else "UAV") if row["replan"] else ("UGV" if row["ugv_replan"]
+                                                                                           else "off")
+            print(f"| {n} | {side} | {row['disturbance']} | {row['runs']} | "
                   f"{row['lost']} of {row['sorties']} | "
                   f"{100 * row['lost_fraction']:.1f} % | {row['runs_with_loss']} | {f['recovery']} / {f['energy']} / "
                   f"{f['envelope']} / {f['launch']} | {row['overspend_median_J']:.0f} / "
                   f"{row['overspend_max_J']:.0f} | {row['lateness_mean_s']:.1f} / {row['lateness_max_s']:.1f} | "
                   f"{row['off_path_max_m']:.2f} | {arrival} | {row['monitoring_mean_s']:.1f} | {vs} | {rp} | "
-                  f"{row['seconds']:.0f} |", flush=True)
-            print(f"  lost by cause: {row['lost_causes']}; re-plans: {row['replan_statuses']}", flush=True)
+                  f"{up} | {row['seconds']:.0f} |", flush=True)
+            print(f"  lost by cause: {row['lost_causes']}; re-plans: {row['replan_statuses']}"
+                  + (f"; UGV re-plans: {u['statuses']}, by reason {u['reasons']}" if u else ""), flush=True)
     if args.out:
-        Path(args.out).write_text(json.dumps(rows, indent=1))
+        Path(args.out).write_text(json.dumps(rows, indent=1, default=float))
     return 0
 
 
