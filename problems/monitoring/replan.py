@@ -68,10 +68,11 @@ DEADLINE = 3.0  # s of wall time
 BOUND_REL = 1e-6
 
 
-def _positive(value: object, key: str, zero: bool = False) -> float:
+def positive_setting(value: object, key: str, zero: bool = False, owner: str = "ReplanSettings") -> float:
+    """``value`` as a float when it is a finite number > 0 (``zero``: >= 0), else a ValueError naming ``owner.key``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value < 0 or (value == 0 and not zero):
-        raise ValueError(f"ReplanSettings.{key} must be a finite number {'>=' if zero else '>'} 0, got {value!r}")
+        raise ValueError(f"{owner}.{key} must be a finite number {'>=' if zero else '>'} 0, got {value!r}")
     return float(value)
 
 
@@ -90,9 +91,9 @@ class ReplanSettings:
 
     def __post_init__(self) -> None:
         for key in ("reserve", "trigger", "trigger_commit", "deadband", "guard"):
-            _positive(getattr(self, key), key, zero=True)
+            positive_setting(getattr(self, key), key, zero=True)
         for key in ("period", "deadline"):
-            _positive(getattr(self, key), key)
+            positive_setting(getattr(self, key), key)
 
     def describe(self) -> str:
         return (f"re-planning: every {self.period:g} s when the forecast moves > {self.trigger:g} m (> "

@@ -56,6 +56,7 @@ from problems.monitoring.check import (
     _Window,
 )
 from problems.monitoring.plan_reader import Leg, TargetSortie
+from problems.monitoring.replan import positive_setting
 from problems.monitoring.scenario import Scenario
 
 if TYPE_CHECKING:  # ptr (JAX) and the solvers are imported by the first UgvReplanner only
@@ -76,12 +77,6 @@ CHECK_SAMPLES = 50  # instants per interval where the checker samples the path
 MIN_FIRST = 2.0  # s, the least first interval of the warm start
 
 
-def _positive(value: object, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"UgvReplanSettings.{key} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
 @dataclass(frozen=True, kw_only=True)
 class UgvReplanSettings:
     """When the rest of the UGV plan is re-planned (module docstring). Units: seconds."""
@@ -97,7 +92,7 @@ class UgvReplanSettings:
 
     def __post_init__(self) -> None:
         for key in ("period", "period_lateness", "lateness", "retry", "check_every", "deadline", "latency", "settle"):
-            _positive(getattr(self, key), key)
+            positive_setting(getattr(self, key), key, owner="UgvReplanSettings")
 
     def describe(self) -> str:
         return (f"UGV re-planning: every {self.period:g} s when more than {self.period_lateness:g} s behind the "
