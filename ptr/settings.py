@@ -98,13 +98,6 @@ class TrustRegion:
         metric: how the trust region measures a step (:class:`TrustMetric`).
         memory: earlier references the non-monotone test looks back over
             (0: the monotone test).
-        excuse_failed_correction: whether the non-monotone test may take a
-            step whose second-order correction was tried and scored worse
-            than the step itself. The test excuses the second-order defects
-            a step leaves; the correction removes exactly those, so a step
-            it cannot improve failed for another reason (a kink of a
-            constraint, such as a smoothed ``|x|``, crossed by the step) and
-            is judged by the ratio test alone when this is ``False``.
         dilation: the weight of the time dilation's own trust term
             (free final time only; :func:`ptr.curvature.with_dilation_term`):
             changing an interval's dilation by the fraction ``r`` of the
@@ -131,7 +124,6 @@ class TrustRegion:
     second_order_correction: bool = True
     metric: TrustMetric = TrustMetric.DYNAMICS
     memory: int = 5
-    excuse_failed_correction: bool = True
     dilation: float = 0.0
     final_time: float = 0.0
 
@@ -161,10 +153,6 @@ class TrustRegion:
                 raise ValueError(f"TrustRegion.{name} must be a float >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.memory, int) or isinstance(self.memory, bool) or self.memory < 0:
             raise ValueError(f"TrustRegion.memory must be an int >= 0, got {self.memory!r}")
-        if not isinstance(self.excuse_failed_correction, bool):
-            raise ValueError(
-                f"TrustRegion.excuse_failed_correction must be a bool, got {self.excuse_failed_correction!r}"
-            )
         if not isinstance(self.second_order_correction, bool):
             raise ValueError(
                 f"TrustRegion.second_order_correction must be a bool, got {self.second_order_correction!r}"

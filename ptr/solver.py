@@ -349,7 +349,7 @@ class Solver:
         phi_ref = merit(state.cost, state.infeas, mu)
         predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
         rho = _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
-        corrected = failed_correction = False
+        corrected = False
         if state.trusted and rule.wants_correction(rho) and not trial.problem:
             with timer("solve"):
                 sub.shift_rows(*self._linearization_error(state, trial))
@@ -361,12 +361,10 @@ class Solver:
                 if rho2 > rho:
                     trial, rho, corrected = trial2, rho2, True
                     multipliers = sub.multipliers() if self._hessian is not None else None
-                failed_correction = not corrected
         accepted, w_next, kappa = rule.judge(rho, state.w_tr, state.curvature_weight)
         nonmonotone = False
         if (state.trusted and not accepted and not trial.problem and predicted > 0 and state.recent
-                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual
-                and (rule.excuse_failed_correction or not failed_correction)):
+                and trial.sol.vc_max <= settings.tol_virtual and trial.sol.vb_max <= settings.tol_virtual):
             worst = max(phi_ref, *(merit(c, inf, mu) for c, inf in state.recent))
             accepted, w_next, kappa = rule.nonmonotone(
                 _ratio(worst, merit(trial.cost, trial.infeas, mu), predicted, ""), state.w_tr)

@@ -64,7 +64,6 @@ def test_second_order_correction_is_tried_below_grow_only() -> None:
         ({"second_order_correction": 1}, r"second_order_correction must be a bool"),
         ({"memory": -1}, r"TrustRegion.memory must be an int >= 0, got -1"),
         ({"memory": 2.0}, r"TrustRegion.memory must be an int >= 0, got 2.0"),
-        ({"excuse_failed_correction": 0}, r"TrustRegion.excuse_failed_correction must be a bool, got 0"),
         ({"dilation": -1.0}, r"TrustRegion.dilation must be a float >= 0, got -1.0"),
         ({"final_time": float("nan")}, r"TrustRegion.final_time must be a float >= 0, got nan"),
     ],
@@ -120,29 +119,6 @@ def test_the_non_monotone_test_takes_refused_steps_in_a_flat_valley_and_keeps_th
     for result in (default, monotone):
         assert case.relative_error(result.cost) < 1e-6
     assert default.iterations < monotone.iterations
-
-
-def test_a_step_its_correction_made_worse_is_not_excused_when_asked() -> None:
-    """Orbit raising (problems/zoo.py): with the default rule the non-monotone
-    test takes a step whose second-order correction was tried and scored
-    worse (a non-monotone record that is not the corrected step: the
-    correction is tried for every ratio below ``grow``); with
-    ``excuse_failed_correction=False`` every non-monotone step is a corrected
-    one here (a correction whose subproblem fails counts as not tried), and
-    each still meets its linearization."""
-    from problems.zoo import by_name
-
-    solver = ptr.Solver(by_name("orbit_raising").problem(), ptr.Settings(verbose=False))
-    default = solver.solve()
-    rule = dataclasses.replace(solver.settings.trust_region, excuse_failed_correction=False)
-    strict = solver.solve(settings=dataclasses.replace(solver.settings, trust_region=rule))
-    assert any(r.nonmonotone and not r.corrected for r in default.history)
-    assert any(r.nonmonotone for r in strict.history)
-    for r in strict.history:
-        if r.nonmonotone:
-            assert r.corrected and r.accepted and not r.rho >= rule.accept
-            assert r.vc <= solver.settings.tol_virtual and r.vb <= solver.settings.tol_virtual
-    assert default.converged and strict.converged
 
 
 @pytest.mark.parametrize("w_tr", [1e-4, 1e-2, 1.0, 100.0])
