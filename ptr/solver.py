@@ -111,8 +111,8 @@ class PTRState(NamedTuple):
         hessian: ``(intervals, nodes)``, the factors of the convexified
             Hessian blocks of the Lagrangian at the reference with its
             multipliers (unscaled by ``curvature_weight``), once computed: kept
-            after a refused step, whose successor has the same reference and
-            multipliers (``None``: computed when needed).
+            after a refused step or a failed subproblem, whose successor has the
+            same reference and multipliers (``None``: computed when needed).
     """
 
     ref: Guess
@@ -315,10 +315,9 @@ class Solver:
         rule, sub = settings.trust_region, self.subproblem
         timer = _Timer()
         with timer("discretize"):
-            hessian = state.hessian
-            if hessian is None:
-                hessian = self._hessian_at(state.ref, state.multipliers, constants)
-            curvature = self._curvature(state, hessian)
+            if state.hessian is None:  # kept in the state: a refused step's successor takes it
+                state = state._replace(hessian=self._hessian_at(state.ref, state.multipliers, constants))
+            curvature = self._curvature(state, state.hessian)
             metric = (dynamics_metric(self.problem, state.model.dyn_coeff)
                       if rule.metric is TrustMetric.DYNAMICS else None)
             if rule.dilation > 0 and self.problem.time_mode is not TimeMode.FIXED:
@@ -393,8 +392,7 @@ class Solver:
         if trial.problem:
             state = state._replace(failures=state.failures + 1, last_issue=trial.problem)
         if not accepted:
-            return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa,
-                                  hessian=hessian), record
+            return state._replace(iteration=state.iteration + 1, w_tr=w_next, curvature_weight=kappa), record
         recent = ((state.cost, state.infeas), *state.recent)[:rule.memory] if state.trusted else ()
         return PTRState(
             recent=recent,
