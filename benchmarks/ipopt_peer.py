@@ -382,7 +382,7 @@ def ugv_spec(scenario=None, transcription: UgvTranscription | None = None, guess
         return 1.0 - (((cth * dx + sth * dy) / a) ** 2 + ((-sth * dx + cth * dy) / b) ** 2)
 
     # the states at the M points of every interval, as foh_flow_points
-    xs, u0s, u1s, ss = ca.SX.sym("x", 4), ca.SX.sym("u0", 2), ca.SX.sym("u1", 2), ca.SX.sym("s")
+    xs, u0s, u1s, ss = ca.SX.sym("x", 4), ca.SX.sym("u0", pb.nu), ca.SX.sym("u1", pb.nu), ca.SX.sym("s")
 
     def flow_points(m_points: int, intervals: int):
         per = max(2, -(-substeps // (m_points + 1)))
@@ -474,11 +474,11 @@ def ugv_spec(scenario=None, transcription: UgvTranscription | None = None, guess
             out["rendezvous_between"] = worst
         return out
 
-    def cost_ca(V):
-        return (sc.w_time * V.tf + sc.w_input * ca.sumsqr(V.U) + sc.w_gamma * ca.sum1(V.p)) / T_ref
+    def cost_ca(V):  # the inputs (a, delta): not the plugin's turn bound (keep_out.TURN_BOUND), unused here
+        return (sc.w_time * V.tf + sc.w_input * ca.sumsqr(V.U[:, :2]) + sc.w_gamma * ca.sum1(V.p)) / T_ref
 
     def cost_np(Z):
-        return float((sc.w_time * Z.tf + sc.w_input * np.sum(Z.U**2) + sc.w_gamma * np.sum(Z.p)) / T_ref)
+        return float((sc.w_time * Z.tf + sc.w_input * np.sum(Z.U[:, :2] ** 2) + sc.w_gamma * np.sum(Z.p)) / T_ref)
 
     where = "reference scenario" if scenario is None else sc.name
     how = (f"{M} points between nodes ({MR} in the windows)" if M else "node-wise")

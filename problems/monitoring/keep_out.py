@@ -13,8 +13,9 @@ each piece and each obstacle ellipse ``E = {p : |A (p - c)| <= 1}``:
    chord; and always within ``l / 2``; ``0.18 l^2 kappa`` is above both.)
    ``l`` is bounded by the integral of ``|v|`` over the piece (the speed's
    Bernstein coefficients on it: the acceleration is linear, the speed
-   quadratic), and ``kappa`` by ``max |tan delta| / L`` at the piece's ends
-   (the steering is linear in time, so ``|tan delta|`` peaks at an end).
+   quadratic), and ``kappa`` by ``tan(mu_k) / L``, ``mu_k`` the interval's
+   turn bound (:data:`TURN_BOUND`, at least ``|delta|`` at both of its nodes:
+   the steering is linear in time, so ``|delta|`` peaks at a node).
 2. *The chord keeps clear of the ellipse.* With ``u(lambda) = A (p_i +
    lambda (p_{i+1} - p_i) - c)`` and ``u*`` its point nearest the origin on
    ``[0, 1]`` (closed form), the chord lies in the half-plane ``n . u >=
@@ -68,8 +69,19 @@ RK4_PER_CHORD = 2
 #: Clearance [m] every point of the path keeps from every obstacle.
 MARGIN = 1.0
 
-#: Smoothing [m/s, 1/m] of the absolute values in the bounds (keeps them differentiable).
-_EPS_V, _EPS_K = 1e-3, 1e-7
+#: Smoothing [m/s] of the speed's absolute value in the length bound (keeps it differentiable;
+#: its kink at a standstill is of second order in the rows, which grow with the length squared).
+_EPS_V = 1e-3
+
+#: Index of the UGV's turn bound among its inputs: ``u_k[TURN_BOUND] = mu_k``,
+#: with the convex constraints ``mu_k >= |delta_k|`` and ``mu_k >= |delta_{k+1}|``
+#: (:func:`turn_bound_constraints`), bounds the steering on all of interval ``k``
+#: (it is linear in time there), so that ``tan(mu_k) / L`` bounds every piece's
+#: curvature. An epigraph variable, so that the rows are smooth where a plan drives
+#: straight: a smoothed ``|tan delta|`` has a kink there, which the subproblem's
+#: linearization cannot see and the steps cross back and forth (benchmarks/README.md,
+#: sections 22 and 25). The dynamics do not read it.
+TURN_BOUND = 2
 
 
 def frame(ob: Obstacle) -> tuple[np.ndarray, np.ndarray]:
@@ -101,26 +113,60 @@ def chord_clearance(A: np.ndarray, c: np.ndarray, p: np.ndarray, q: np.ndarray) 
     return (r - 1.0) / g
 
 
-def piece_bounds(v0, a0, a1, d0, d1, s, chords: int, wheelbase: float, xp=np):
-    """``(length, kappa)`` ``[..., chords]``: upper bounds on each piece's
-    length and curvature for an interval with start speed ``v0``,
-    accelerations ``a0 -> a1``, steering ``d0 -> d1`` and duration ``s``."""
+def piece_lengths(v0, a0, a1, s, chords: int, xp=np):
+    """``[..., chords]``: upper bounds on each piece's length for an interval
+    with start speed ``v0``, accelerations ``a0 -> a1`` and duration ``s``
+    (the speed's Bernstein coefficients on the piece)."""
     tau = xp.arange(chords + 1) / chords
-    v0, a0, a1, d0, d1, s = (xp.asarray(z)[..., None] for z in (v0, a0, a1, d0, d1, s))
+    v0, a0, a1, s = (xp.asarray(z)[..., None] for z in (v0, a0, a1, s))
     v = v0 + s * a0 * tau + 0.5 * s * (a1 - a0) * tau**2
     acc = a0 + (a1 - a0) * tau
     dt = s / chords
 
-    def soft_abs(z, eps):
-        return xp.sqrt(z * z + eps * eps)
+    def soft_abs(z):
+        return xp.sqrt(z * z + _EPS_V * _EPS_V)
 
     b0, b2 = v[..., :-1], v[..., 1:]
     b1 = b0 + 0.5 * dt * acc[..., :-1]  # Bernstein coefficients of the speed on each piece
-    length = dt * (soft_abs(b0, _EPS_V) + soft_abs(b1, _EPS_V) + soft_abs(b2, _EPS_V)) / 3
-    k = soft_abs(xp.tan(d0 + (d1 - d0) * tau), _EPS_K * wheelbase) / wheelbase
-    ka, kb = k[..., :-1], k[..., 1:]
-    kappa = 0.5 * (ka + kb + soft_abs(ka - kb, _EPS_K))  # >= max(ka, kb)
-    return length, kappa
+    return dt * (soft_abs(b0) + soft_abs(b1) + soft_abs(b2)) / 3
+
+
+def piece_bounds(v0, a0, a1, d0, d1, s, chords: int, wheelbase: float, xp=np):
+    """``(length, kappa)`` ``[..., chords]``: upper bounds on each piece's
+    length and curvature for an interval with start speed ``v0``,
+    accelerations ``a0 -> a1``, steering ``d0 -> d1`` and duration ``s``
+    (:func:`piece_lengths`; ``kappa = max |tan delta| / L`` at the piece's
+    ends, where it peaks: the steering is linear in time). What a plan's
+    pieces guarantee (:func:`path_clearance`); the rows bound ``kappa`` on
+    the whole interval instead, by the turn bound (:data:`TURN_BOUND`)."""
+    tau = xp.arange(chords + 1) / chords
+    d0, d1 = xp.asarray(d0)[..., None], xp.asarray(d1)[..., None]
+    k = xp.abs(xp.tan(d0 + (d1 - d0) * tau)) / wheelbase
+    return piece_lengths(v0, a0, a1, s, chords, xp), xp.maximum(k[..., :-1], k[..., 1:])
+
+
+def turn_curvature(u_k, wheelbase: float):
+    """``tan(mu_k) / L``: the curvature bound on interval ``k`` from its turn bound (:data:`TURN_BOUND`)."""
+    return jnp.tan(u_k[TURN_BOUND]) / wheelbase
+
+
+def turn_bound_constraints(U) -> list:
+    """The convex constraints ``mu_k >= |delta_k|``, ``mu_k >= |delta_{k+1}|``
+    (CVXPY, ``U`` the inputs ``[N + 1, 3]``) that make ``mu_k`` bound the
+    steering on interval ``k`` (:data:`TURN_BOUND`); ``mu_N`` bounds ``delta_N``."""
+    import cvxpy as cp
+
+    mu, delta = U[:, TURN_BOUND], U[:, 1]
+    return [mu >= cp.abs(delta), mu[:-1] >= cp.abs(delta[1:])]
+
+
+def with_turn_bound(U: np.ndarray) -> np.ndarray:
+    """``[N + 1, 3]``: inputs ``(a, delta)`` with the least turn bound
+    (``mu_k = max(|delta_k|, |delta_{k+1}|)``, ``mu_N = |delta_N|``) appended."""
+    U = np.asarray(U, float)
+    d = np.abs(U[:, 1])
+    mu = np.maximum(d, np.append(d[1:], d[-1:]))
+    return np.column_stack([U[:, :2], mu])
 
 
 def _bicycle(x, u, wheelbase):
@@ -162,7 +208,8 @@ VALUE_SCALE = 100.0
 def keep_out_constraint(
     obstacles: Sequence[Obstacle], wheelbase: float, chords: int, margin: float = MARGIN
 ) -> ptr.NonconvexConstraint:
-    """The keep-outs on every piece of every interval (module docstring):
+    """The keep-outs on every piece of every interval (module docstring), the
+    pieces' curvature bounded by the interval's turn bound (:data:`TURN_BOUND`):
     ``[chords]`` values ``<= 0`` per interval, each the smooth maximum
     (``SOFT_MAX``) over the obstacles of ``e + margin - (|u*| - 1) / |A^T n|``
     metres (the piece's deviation bound plus the margin, minus its chord's
@@ -174,8 +221,8 @@ def keep_out_constraint(
 
     def fn(x_k, u_k, u_next, s_k, p, c):
         pts = path_points(x_k, u_k, u_next, s_k, chords, wheelbase)[:, :2]  # [C + 1, 2]
-        length, kappa = piece_bounds(x_k[3], u_k[0], u_next[0], u_k[1], u_next[1], s_k, chords, wheelbase, jnp)
-        need = CHORD_DEVIATION * length**2 * kappa + margin  # [C] metres
+        length = piece_lengths(x_k[3], u_k[0], u_next[0], s_k, chords, jnp)
+        need = CHORD_DEVIATION * length**2 * turn_curvature(u_k, wheelbase) + margin  # [C] metres
 
         def one(A, cc):
             r, g = chord_gap(A, cc, pts[:-1], pts[1:], jnp)

@@ -153,8 +153,9 @@ def plan_ugv(
     result = solver.solve()
     attempts = (result,)
     gamma = return_budgets(scenario, law, result.X, layout.windows, np.asarray(result.p, float))
-    return UgvPlan(result.t, result.X, result.U, layout.windows, gamma, result, compile_s, scenario.ugv_wheelbase,
-                   tuple(attempts))
+    # (a, delta): the turn bound mu (keep_out.TURN_BOUND) is the transcription's, not the plan's
+    return UgvPlan(result.t, result.X, result.U[:, :2], layout.windows, gamma, result, compile_s,
+                   scenario.ugv_wheelbase, tuple(attempts))
 
 
 def return_budgets(

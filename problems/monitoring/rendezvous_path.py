@@ -7,7 +7,8 @@ of its cluster's window ``[t1, t2]``, not only at the window nodes (25).
 interval's path is cut at ``tau_i = i / C`` into ``C`` pieces, and every
 point of a piece lies within ``e = CHORD_DEVIATION * l^2 * kappa`` of the
 straight chord between its ends (``l``, ``kappa``: the piece's length and
-curvature bounds, :func:`keep_out.piece_bounds`). A rendezvous set
+curvature bounds, :func:`keep_out.piece_lengths` and the interval's turn
+bound, :data:`keep_out.TURN_BOUND`). A rendezvous set
 ``{p : |L^T (p - q)| <= sqrt(level)}`` (``Q = L L^T`` the position block of
 ``P_c`` with level 1, or of ``P_e / gamma_max`` with level ``gamma_e /
 gamma_max``) is convex, so a chord whose ends are inside it is inside it;
@@ -36,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import ptr
-from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds
+from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds, piece_lengths, turn_curvature
 from ptr import SharedKernel
 
 #: Relative margin of the level the path points keep (RK4 against the exact flow, the solver's tolerances).
@@ -94,8 +95,8 @@ def rendezvous_path_constraints(
     def kernel(data, x_k, u_k, u_next, s_k, p, c):
         q, ids = data  # [n_max, 2], [n_max]
         pts = path_points(x_k, u_k, u_next, s_k, chords, wheelbase)[:, :2]  # [C + 1, 2]
-        length, kappa = piece_bounds(x_k[3], u_k[0], u_next[0], u_k[1], u_next[1], s_k, chords, wheelbase, jnp)
-        e = point_deviations(CHORD_DEVIATION * length**2 * kappa)  # [C + 1] metres
+        length = piece_lengths(x_k[3], u_k[0], u_next[0], s_k, chords, jnp)
+        e = point_deviations(CHORD_DEVIATION * length**2 * turn_curvature(u_k, wheelbase))  # [C + 1] metres
         d = pts[None, :, :] - q[:, None, :]  # [n_max, C + 1, 2]
         r = jnp.sqrt(jnp.einsum("npi,sij,npj->snp", d, Qs, d) + _EPS_R**2)  # [2, n_max, C + 1]
         levels = jnp.stack([jnp.ones(ids.shape[0]), p[ids]])  # [2, n_max]

@@ -65,7 +65,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import ptr
-from problems.monitoring.keep_out import keep_out_constraint
+from problems.monitoring.keep_out import keep_out_constraint, turn_bound_constraints, with_turn_bound
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.rendezvous_path import WINDOW_CHORDS, rendezvous_path_constraints
 from problems.monitoring.scenario import Scenario
@@ -395,10 +395,11 @@ def ugv_problem(
             cons.append(v.s[free] <= s_cap)
         if rest is not None:
             cons += [v.X[0] == v.c["x0"], v.p == rest.gamma]
-        return cons
+        return cons + turn_bound_constraints(v.U)
 
-    def cost(v):
-        return scenario.w_time * v.tf + scenario.w_input * cp.sum_squares(v.U) + scenario.w_gamma * cp.sum(v.p)
+    def cost(v):  # (26): the inputs (a, delta); the turn bound is not one
+        return (scenario.w_time * v.tf + scenario.w_input * cp.sum_squares(v.U[:, :2])
+                + scenario.w_gamma * cp.sum(v.p))
 
     s_max = max(4.0 * T_ref / N, 1.5 * scenario.T_min, 1.25 * float(np.max(guess.s)))
     v_max = scenario.ugv_v_max
@@ -406,7 +407,7 @@ def ugv_problem(
     g0 = np.zeros(n_targets)
     lvl = np.einsum("ri,ik,rk->r", guess.X[node_rows, :2] - target_pos, Pe_n, guess.X[node_rows, :2] - target_pos)
     np.maximum.at(g0, target_rows, lvl)
-    guess = ptr.Guess(X=guess.X, U=guess.U, s=guess.s,
+    guess = ptr.Guess(X=guess.X, U=with_turn_bound(guess.U), s=guess.s,
                       p=np.clip(g0, 0.0, 1.0) if rest is None else np.asarray(rest.gamma, float))
     obstacles: tuple[ptr.NonconvexConstraint, ...] = ()
     if sagitta:
@@ -457,7 +458,7 @@ def ugv_problem(
     return ptr.Problem(
         name="ugv",
         nx=4,
-        nu=2,
+        nu=3,  # (a, delta) and the turn bound mu (keep_out.TURN_BOUND), which the dynamics do not read
         n_params=n_targets,
         N=N,
         dynamics=dynamics,
@@ -466,8 +467,8 @@ def ugv_problem(
         s_bounds=(1.0, s_max),
         x_bounds=(np.array([-np.inf, -np.inf, -np.inf, 0.0]), np.array([np.inf, np.inf, np.inf, scenario.ugv_v_max])),
         u_bounds=(
-            np.array([-scenario.ugv_a_max, -scenario.ugv_steer_max]),
-            np.array([scenario.ugv_a_max, scenario.ugv_steer_max]),
+            np.array([-scenario.ugv_a_max, -scenario.ugv_steer_max, 0.0]),
+            np.array([scenario.ugv_a_max, scenario.ugv_steer_max, scenario.ugv_steer_max]),
         ),
         p_bounds=(np.zeros(n_targets), np.ones(n_targets)),
         initial_state=scenario.ugv_start if rest is None else None,
@@ -487,8 +488,9 @@ def ugv_problem(
         scaling=ptr.Scaling(
             s_scale=s_max / 2,
             s_center=s_max / 2,
-            u_scale=np.array([accel_scale or scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref)]),
-            u_center=np.zeros(2),
+            u_scale=np.array([accel_scale or scenario.ugv_v_max / dt_ref, L_wb / (scenario.ugv_v_max * dt_ref),
+                              L_wb / (scenario.ugv_v_max * dt_ref)]),
+            u_center=np.zeros(3),
             p_scale=np.full(n_targets, 0.5),
             p_center=np.full(n_targets, 0.5),
         ),

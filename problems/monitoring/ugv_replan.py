@@ -293,12 +293,13 @@ class UgvReplanner:
         sortie). Not adopted when PTR does not converge, the solve takes more than ``deadline`` s, a check fails,
         or a sortie cannot be planned."""
         import ptr
+        from problems.monitoring.keep_out import with_turn_bound
 
         rp = rest_problem(self.scenario, schedule, t_d, x_d, tau, done)
         if rp is None:
             return UgvAttempt(None, "nothing to re-plan", "", 0.0, 0.0, 0.0, 0, 0)
         shape, compile_s = self._shape(rp, schedule.gamma)
-        guess = ptr.Guess(X=rp.guess.X, U=rp.guess.U, s=rp.guess.s,
+        guess = ptr.Guess(X=rp.guess.X, U=with_turn_bound(rp.guess.U), s=rp.guess.s,
                           p=np.asarray(schedule.gamma, float) / self.scenario.uav.gamma_max)
         start = time.perf_counter()
         result = shape.solver.solve(constants={"x0": np.asarray(x_d, float)}, guess=guess)
@@ -313,7 +314,7 @@ class UgvReplanner:
         if solve_s > deadline:
             return failed(f"late ({solve_s:.1f} s > {deadline:g} s)")
         t = float(t_d) + np.concatenate([[0.0], np.cumsum(np.diff(np.asarray(result.t, float)))])
-        X, U = np.asarray(result.X, float), np.asarray(result.U, float)
+        X, U = np.asarray(result.X, float), np.asarray(result.U, float)[:, :2]  # (a, delta): not the turn bound
         start = time.perf_counter()
         problems = check_rest(self.law, rp.scenario, t, X, U, rp.windows, schedule.gamma)
         check_s = time.perf_counter() - start

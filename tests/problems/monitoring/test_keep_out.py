@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -15,11 +16,14 @@ from scipy.integrate import solve_ivp
 from problems.monitoring.check import bicycle_rhs, penetration_depth
 from problems.monitoring.keep_out import (
     CHORD_DEVIATION,
+    MARGIN,
     chord_clearance,
     frame,
     keep_out_constraint,
     path_points,
     piece_bounds,
+    turn_bound_constraints,
+    with_turn_bound,
 )
 from problems.monitoring.scenario import Obstacle
 
@@ -143,13 +147,68 @@ def test_the_constraint_is_positive_exactly_when_a_piece_may_enter() -> None:
     metres it reports are the chord gap's."""
     ob = Obstacle(center=np.array([1000.0, 0.0]), semi_axes=np.array([500.0, 300.0]), angle=0.0)
     con = keep_out_constraint([ob], L_WB, chords=8)
-    u = jnp.zeros(2)
+    u = jnp.zeros(3)  # (a, delta, mu): straight, and a turn bound of zero
     for gap, sign in ((30.0, -1.0), (0.5, 1.0)):
         x0 = jnp.array([0.0, 300.0 + gap, 0.0, 10.0])
         val = np.asarray(con.fn(x0, u, u, 200.0, jnp.zeros(0), {}))
         worst = float(np.max(val))
         assert math.copysign(1.0, worst) == sign
         if sign < 0:
-            # straight: no chord deviation but the smoothing's (a curvature of
-            # 1.4e-7 / m on 250 m pieces: 1.6 mm), so 100 * value = margin - gap
-            assert worst * 100.0 == pytest.approx(1.0 - gap, abs=5e-3)
+            # straight, and the turn bound 0: no chord deviation, so 100 * value = margin - gap
+            assert worst * 100.0 == pytest.approx(1.0 - gap, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rows_at_or_below_zero_keep_the_dense_exact_path_out(seed: int) -> None:
+    """The whole guarantee on random intervals: with the least turn bound
+    (``with_turn_bound``) and an obstacle moved out from the path (bisection)
+    until the rows are just <= 0, every point of the exactly integrated path
+    (DOP853, 4001 instants) is outside the ellipse by at least ``MARGIN``,
+    less the boundary's sampling; a larger turn bound only raises the rows."""
+    rng = np.random.default_rng(300 + seed)
+    chords = int(rng.integers(2, 17))
+    x0, u0, u1, s = _random_interval(rng, s_max=200.0)
+    u0, u1 = with_turn_bound(np.stack([u0, u1]))
+    assert u0[2] == max(abs(u0[1]), abs(u1[1]))  # interval 0's bound; mu_N = |delta_N|
+    dense = _dense(x0, u0[:2], u1[:2], s, 0).sol(np.linspace(0.0, s, 4001)).T[:, :2]
+    mid, angle = dense[2000], float(rng.uniform(-math.pi, math.pi))
+    normal = np.array([-np.sin(x0[2]), np.cos(x0[2])])
+    semi = np.array([200.0, 120.0])
+
+    def obstacle(off: float) -> Obstacle:
+        return Obstacle(center=mid + off * normal, semi_axes=semi, angle=angle)
+
+    fn = jax.jit(keep_out_constraint([obstacle(0.0)], L_WB, chords).fn)
+
+    def rows(off: float, a=u0, b=u1) -> np.ndarray:  # the obstacle moved out by off: the path moved in
+        x = jnp.asarray(x0).at[:2].add(-off * jnp.asarray(normal))
+        return np.asarray(fn(x, jnp.asarray(a), jnp.asarray(b), s, jnp.zeros(0), {}))
+
+    lo, hi = 0.0, 5000.0  # the obstacle on the path's middle point; kilometres away
+    assert rows(lo).max() > 0.0 >= rows(hi).max()
+    for _ in range(26):  # to 1e-4 m
+        lo, hi = (lo, 0.5 * (lo + hi)) if rows(0.5 * (lo + hi)).max() <= 0.0 else (0.5 * (lo + hi), hi)
+    ob = obstacle(hi)
+    A, c = frame(ob)
+    assert np.all(np.linalg.norm((dense - c) @ A.T, axis=1) > 1.0)  # outside
+    phi = np.linspace(0.0, 2 * math.pi, 40000, endpoint=False)
+    boundary = c + np.linalg.solve(A, np.stack([np.cos(phi), np.sin(phi)])).T  # spacing < 0.04 m
+    gap = min(float(np.min(np.linalg.norm(boundary - q, axis=1))) for q in dense[::4])
+    assert gap >= MARGIN - 0.05, gap
+    wider = u0.copy(), u1.copy()
+    wider[0][2] = wider[1][2] = u0[2] + 0.01
+    assert np.all(rows(hi, *wider) >= rows(hi) - 1e-12)
+
+
+def test_the_turn_bound_constraints_are_the_steerings_magnitude_at_both_nodes() -> None:
+    """``mu_k >= |delta_k|, |delta_{k+1}|`` as convex constraints: the least
+    feasible ``mu`` is ``with_turn_bound``'s, whatever the steering's signs."""
+    import cvxpy as cp
+
+    delta = np.array([0.02, -0.03, 0.0, 1e-7, -1e-7, 0.01])
+    U = cp.Variable((delta.size, 3))
+    prob = cp.Problem(cp.Minimize(cp.sum(U[:, 2])), [U[:, 1] == delta, U[:, 0] == 0.0, *turn_bound_constraints(U)])
+    prob.solve(solver=cp.CLARABEL)
+    expected = with_turn_bound(np.column_stack([np.zeros_like(delta), delta]))[:, 2]
+    np.testing.assert_allclose(U.value[:, 2], expected, atol=1e-8)
+    np.testing.assert_allclose(expected, [0.03, 0.03, 1e-7, 1e-7, 0.01, 0.01])

@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from problems.monitoring.check import bicycle_rhs
-from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_bounds
+from problems.monitoring.keep_out import CHORD_DEVIATION, path_points, piece_lengths, with_turn_bound
 from problems.monitoring.rendezvous_path import (
     RENDEZVOUS_PATH_MARGIN,
     path_levels,
@@ -60,6 +60,7 @@ def test_rows_at_or_below_zero_keep_the_dense_exact_path_in_every_set(seed: int)
     x0, u0, u1, s = _random_interval(rng)
     chords = int(rng.integers(2, 17))
     dense = _dense_positions(x0, u0, u1, s)
+    u0, u1 = with_turn_bound(np.stack([u0, u1]))  # the least turn bound the subproblem allows
     centre = dense.mean(axis=0)
     targets = centre + rng.normal(0.0, 50.0, (3, 2))
     radius = float(np.max(np.linalg.norm(dense - centre, axis=1))) + 100.0
@@ -134,8 +135,10 @@ def test_clusters_of_different_sizes_share_one_kernel_and_keep_their_own_rows() 
                                        Pc, Pe_n, L_WB, chords)
     assert len({id(con.fn.kernel) for con in cons}) == 1 and all(isinstance(con.fn, SharedKernel) for con in cons)
     p = rng.uniform(0.2, 1.0, 6)
+    u0, u1 = with_turn_bound(np.stack([u0, u1]))
     pts = np.asarray(path_points(jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(u1), s, chords, L_WB))[:, :2]
-    length, kappa = piece_bounds(x0[3], u0[0], u1[0], u0[1], u1[1], s, chords, L_WB)
+    length = piece_lengths(x0[3], u0[0], u1[0], s, chords)
+    kappa = math.tan(max(abs(u0[1]), abs(u1[1]))) / L_WB  # the turn bound's, on every piece
     e = np.asarray(point_deviations(jnp.asarray(CHORD_DEVIATION * length**2 * kappa)))
     sigma = [math.sqrt(np.linalg.eigvalsh(Q).max()) for Q in (Pc, Pe_n)]
     for con, (q, ids) in zip(cons, clusters, strict=True):

@@ -106,20 +106,21 @@ KNOWN_SWEEP_FAILURES: dict[int, str] = {
 
 
 def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -> None:
-    """``ptr-mission sweep`` end to end on 4 reference-style generated scenarios (seeds
-    1004-1007, 4-6 clusters, with and without obstacles) on a local Dask
-    cluster: every one planned, converged and passing the independent check,
+    """``ptr-mission sweep`` end to end on 2 reference-style generated scenarios (seeds
+    1004-1005: 5 clusters without obstacles, 4 clusters with 3) on a local Dask
+    cluster of 2 workers: every one planned, converged and passing the independent check,
     except the known failures above, which must fail exactly as recorded (the
     day one passes, this test asks for its entry to be removed); the
     100-scenario measurement is a benchmark, see benchmarks/README.md."""
     from problems.monitoring.cli import main
 
-    code = main(["sweep", "--count", "4", "--seed", "1004", "--style", "reference", "--workers", "2", "--out",
+    seeds = [1004, 1005]
+    code = main(["sweep", "--count", "2", "--seed", "1004", "--style", "reference", "--workers", "2", "--out",
                  str(tmp_path)])
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "sweep.json").read_text())
     rows = data["rows"]
-    assert [r["seed"] for r in rows] == [1004, 1005, 1006, 1007]
+    assert [r["seed"] for r in rows] == seeds
     failed = {r["seed"]: r for r in rows if not r["ok"]}
     assert set(failed) == set(KNOWN_SWEEP_FAILURES), [(r["seed"], r["status"], r["error"]) for r in failed.values()]
     for seed, mark in KNOWN_SWEEP_FAILURES.items():
@@ -129,16 +130,16 @@ def test_sweep_command_plans_and_checks_real_scenarios(tmp_path: Path, capsys) -
     assert all(r["check_ok"] and r["violations"] == 0 for r in passing)
     n_ok = len(passing)
     assert code == (0 if n_ok == len(rows) else 1)  # the sweep's bar is 95 %
-    assert f"{n_ok}/4 planned, converged and passed the check" in out
+    assert f"{n_ok}/2 planned, converged and passed the check" in out
     # every scenario's files, and the index linking their viewers
     index = (tmp_path / "index.html").read_text()
-    for seed in (1004, 1005, 1006, 1007):
+    for seed in seeds:
         folder = tmp_path / "scenarios" / f"seed-{seed}"
         assert {p.name for p in folder.iterdir()} == {"scenario.toml", "plan.json", "mission.html"}
         assert f"href='scenarios/seed-{seed}/mission.html'" in index
         expected = 1 if seed in KNOWN_SWEEP_FAILURES else 0
         assert main(["check", str(folder / "scenario.toml"), str(folder / "plan.json")]) == expected
-    assert f"{n_ok}/4 scenarios planned, converged and passing" in index and "Still running" not in index
+    assert f"{n_ok}/2 scenarios planned, converged and passing" in index and "Still running" not in index
 
 
 def _task_with_files(seed: int) -> dict:

@@ -169,7 +169,9 @@ def test_a_ugv_replan_that_fails_the_check_is_not_adopted(
 ) -> None:
     fixed, _replanned = stopped
     monkeypatch.setattr(ugv_replan_module, "check_rest", lambda *args, **kwargs: ["[ugv.dynamics] forced"])
-    report = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP, ugv_replan=UNTIMED)
+    # One attempt per trigger kind is enough to see that none is adopted (each is a UGV solve).
+    once = dataclasses.replace(UNTIMED, retry=1e9, period=1e9)
+    report = simulate_plan(slow, plan, runs=1, seed=0, model=LOW, disturbance=STOP, ugv_replan=once)
     assert report.ugv_replans and not any(r.adopted for r in report.ugv_replans)
     assert report.ugv_replans[0].status.startswith("check: [ugv.dynamics] forced")
     assert not report.traced_tracks  # the UGV kept the plan file's plan ...
