@@ -6,7 +6,8 @@ reference, broad generated scenarios, scattered target lists.
 
 Per case, ``mission.plan_ugv`` with the shipped ``UGV_SETTINGS`` (one compiled
 solver per case; its compilation is reported apart, as ``UgvPlan.compile_s``):
-status, PTR iterations, accepted steps, T_f and the solve's seconds. Broad cases are
+status, PTR iterations, accepted steps, T_f, the solve's seconds and its
+milliseconds per iteration by part (``Result.timings``). Broad cases are
 ``generate.random_scenario(seed, style="broad")``; scattered ones are
 ``benchmarks.clustering.scattered_data(seed)``, clustered and ordered as
 ``ptr-mission plan`` does (``cluster_plan.choose_clusters``). One case at a
@@ -91,7 +92,10 @@ def run_case(name: str, build) -> dict[str, Any]:
     accepted = [bool(getattr(r, "accepted", True)) for r in res.history]
     row.update(status=res.status.label, iterations=len(res.history), accepted=sum(accepted),
                T_f=float(plan.t[-1]), solve_s=float(getattr(plan, "solve_s", wall - plan.compile_s)),
-               compile_s=float(plan.compile_s))
+               compile_s=float(plan.compile_s),
+               # the iteration's split (Result.timings: discretize, solve, Clarabel's own "solver", ...)
+               ms_per_iteration={k: 1000.0 * float(v) / max(1, len(res.history))
+                                 for k, v in getattr(res, "timings", {}).items()})
     return row
 
 

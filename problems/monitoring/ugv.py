@@ -11,6 +11,13 @@
     cost (26a): w_t sum s_k + w_u sum u_k^T u_k + w_gamma sum gamma_e^(j) / gamma_max
     (the static parameters ``p`` of the problem are gamma_e / gamma_max)
 
+The problem's inputs are ``(a, delta, mu)``: ``mu_k``, the turn bound of
+interval ``k`` (:data:`keep_out.TURN_BOUND`), is an epigraph variable with the
+convex constraints ``mu_k >= |delta_k|, |delta_{k+1}|``; the keep-outs and the
+window rows bound the path's curvature by ``tan(mu_k) / L``. The dynamics do
+not read it, the cost (26a) does not count it, and a plan (``UgvPlan``, the
+plan file) holds only ``(a, delta)``.
+
 ``T_w`` (:func:`window_duration`) is ``T_min``, or, when that is shorter,
 the recovery flight's ``T_rec`` (17) plus a bound on a launch flight from
 the window to its target: a window shorter than that leaves no launch (29)
