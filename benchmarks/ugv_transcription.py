@@ -93,7 +93,7 @@ def measure(scenario, label: str, grow: float = 0.0) -> dict:
     t1, c1 = time.perf_counter(), time.process_time()
     result = solver.solve()
     solve_s, solve_cpu = time.perf_counter() - t1, time.process_time() - c1
-    traj = UgvTrajectory(result.t, result.X, result.U, scenario.ugv_wheelbase)
+    traj = UgvTrajectory(result.t, result.X, result.U[:, :2], scenario.ugv_wheelbase)  # (a, delta): not mu
     clearance = []
     if true_obstacles:
         pts = np.vstack([traj.interval_samples(k, 2000)[1][:, :2] for k in range(scenario.N)])
