@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -59,18 +58,12 @@ def cases(reference: bool, broad: list[int], scattered: list[int]) -> list[tuple
             from problems.monitoring.reachable import recovery_law
             from problems.monitoring.scenario import parse_scenario
 
-            scenario = parse_scenario(tomllib.loads(_toml(scattered_data(seed))))
+            scenario = parse_scenario(scattered_data(seed))
             choice = choose_clusters(scenario, recovery_law(scenario.uav))
             return choice.scenario, choice.layout
 
         out.append((f"scattered {seed}", sc))
     return out
-
-
-def _toml(data: dict[str, Any]) -> str:
-    from problems.monitoring.generate import to_toml
-
-    return to_toml(data)
 
 
 def run_case(name: str, build) -> dict[str, Any]:

@@ -17,8 +17,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import problems.monitoring.ugv_replan as ugv_replan_module
+from problems.monitoring.check import bicycle_rhs
 from problems.monitoring.disturbance import Disturbance
 from problems.monitoring.reachable import RecoveryLaw, recovery_law
 from problems.monitoring.scenario import Scenario
@@ -53,24 +55,14 @@ def stopped(slow: Scenario, plan: dict) -> tuple[SimulationReport, SimulationRep
     return fixed, replanned
 
 
-def _bicycle_rk4(x0: np.ndarray, u0: np.ndarray, u1: np.ndarray, h: float, wheelbase: float,
-                 steps: int = 2000) -> np.ndarray:
-    """(18) over one interval of length ``h`` from ``x0`` under the first-order hold ``u0 -> u1``: classical
-    Runge-Kutta on ``steps`` steps."""
+def _bicycle_exact(x0: np.ndarray, u0: np.ndarray, u1: np.ndarray, h: float, wheelbase: float) -> np.ndarray:
+    """(18) over one interval of length ``h`` from ``x0`` under the first-order hold ``u0 -> u1``: SciPy's DOP853
+    on the plan checker's right-hand side, not the solver's integrator."""
 
-    def f(tau: float, x: np.ndarray) -> np.ndarray:
-        a, delta = u0 + (u1 - u0) * tau / h
-        return np.array([x[3] * np.cos(x[2]), x[3] * np.sin(x[2]), x[3] * np.tan(delta) / wheelbase, a])
+    def f(t: float, x: np.ndarray) -> np.ndarray:
+        return bicycle_rhs(x, u0 + (u1 - u0) * t / h, wheelbase)
 
-    x, dt = np.array(x0, float), h / steps
-    for i in range(steps):
-        tau = i * dt
-        k1 = f(tau, x)
-        k2 = f(tau + dt / 2, x + dt / 2 * k1)
-        k3 = f(tau + dt / 2, x + dt / 2 * k2)
-        k4 = f(tau + dt, x + dt * k3)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return solve_ivp(f, (0.0, h), np.asarray(x0, float), method="DOP853", rtol=1e-11, atol=1e-9).y[:, -1]
 
 
 def test_a_stop_the_fixed_plan_loses_and_the_ugv_replan_saves(
@@ -115,7 +107,7 @@ def test_the_adopted_ugv_plan_holds_under_an_independent_integration(
     t, X, U = schedule.t, schedule.X, schedule.U
     # Its own dynamics: each interval integrated from its node reaches the next node.
     for k in range(t.size - 1):
-        end = _bicycle_rk4(X[k], U[k], U[k + 1], float(t[k + 1] - t[k]), slow.ugv_wheelbase)
+        end = _bicycle_exact(X[k], U[k], U[k + 1], float(t[k + 1] - t[k]), slow.ugv_wheelbase)
         assert np.linalg.norm(end[:2] - X[k + 1, :2]) < 0.05, k
         assert abs(end[3] - X[k + 1, 3]) < 1e-3
     assert t[0] == pytest.approx(replanned.ugv_replans[-1].t) or any(r.t == pytest.approx(t[0])
