@@ -53,6 +53,10 @@ WINDOW_LEVEL = 0.8
 #: Metres of room per radian of turn at the start and the end, in minimum turning radii.
 TURN_ROOM = 2.5
 
+#: Route pieces shorter than this [m] have no direction (the UGV's turning
+#: radius is tens of metres; a piece of centimetres is rounding).
+SHORT_PIECE = 1.0
+
 
 @dataclass(frozen=True)
 class GuessReport:
@@ -123,7 +127,7 @@ def limits(scenario: Scenario, route: np.ndarray, final_heading: float) -> Limit
 
 def final_heading(scenario: Scenario, route: np.ndarray) -> float:
     """The scenario's final heading plus the whole turns the route makes."""
-    end = _winding(route, float(scenario.ugv_start[2]))
+    end = winding(route, float(scenario.ugv_start[2]))
     return end + math.remainder(scenario.ugv_final[2] - end, 2 * math.pi)
 
 
@@ -136,13 +140,32 @@ def _direction(path: np.ndarray, at_end: bool) -> float:
     return 0.0
 
 
-def _winding(route: np.ndarray, theta0: float) -> float:
-    """The route's heading at its end, unwrapped from ``theta0`` along its segments."""
+def winding(route: np.ndarray, theta0: float) -> float:
+    """The route's heading at its end, unwrapped from ``theta0`` along its
+    segments (those shorter than ``SHORT_PIECE`` carry no direction)."""
     h = theta0
     for a, b in itertools.pairwise(route):
-        if np.linalg.norm(b - a) > 1e-9:
+        if np.linalg.norm(b - a) > SHORT_PIECE:
             h += math.remainder(math.atan2(b[1] - a[1], b[0] - a[0]) - h, 2 * math.pi)
     return h
+
+
+def nearest_turn(angle: float, ref: float) -> float:
+    """``angle`` plus the multiple of ``2 pi`` nearest to ``ref``."""
+    return ref + math.remainder(angle - ref, 2 * math.pi)
+
+
+def segment_route(route: np.ndarray, cum: np.ndarray, start: np.ndarray, d_start: float, d_end: float) -> np.ndarray:
+    """The route of a segment: from the UGV's position ``start`` through the
+    route's vertices between arc lengths ``d_start`` and ``d_end`` to the
+    route's point at ``d_end``. Vertices within ``SHORT_PIECE`` of either
+    end are left out: a UGV parked a few centimetres past a rendezvous
+    vertex would otherwise start its route with a piece pointing backwards,
+    and the unwrapped direction would turn by pi on nothing (broad seed 1055)."""
+    end = point_at(route, cum, d_end)
+    inner = point_at(route, cum, cum[(cum > d_start) & (cum < d_end)])
+    keep = (np.linalg.norm(inner - start, axis=1) > SHORT_PIECE) & (np.linalg.norm(inner - end, axis=1) > SHORT_PIECE)
+    return np.vstack([start, inner[keep], end])
 
 
 def window_ranges(
@@ -258,15 +281,19 @@ def drive_guess(scenario: Scenario, law: RecoveryLaw, windows, rendezvous: np.nd
         x0 = X[ks].copy()
         x0[3] = plan.v[ks]
         exact = ke == N
-        sub = cum[(cum > plan.d[ks]) & (cum < plan.d[ke])]
-        seg_route = np.vstack([x0[:2], point_at(route, cum, sub), point_at(route, cum, plan.d[ke])])
+        seg_route = segment_route(route, cum, x0[:2], plan.d[ks], plan.d[ke])
         if exact:
-            target, heading = scenario.ugv_final[:2], final_heading_
+            # The final heading up to whole turns (the problem's row is modulo 2 pi,
+            # ugv.final_heading_constraint): the branch this segment's own route
+            # leads to from the heading it starts with, not the whole route's
+            # winding from the start (the segments before may have wound otherwise).
+            target = scenario.ugv_final[:2]
+            heading = final_heading_ = nearest_turn(float(scenario.ugv_final[2]), winding(seg_route, float(x0[2])))
         else:
             target = point_at(route, cum, plan.d[ke])
             before = point_at(route, cum, max(plan.d[ke] - 50.0, 0.0))
             after = point_at(route, cum, min(plan.d[ke] + 50.0, cum[-1]))
-            h_in = x0[2] + math.remainder(math.atan2(*(target - before)[::-1]) - x0[2], 2 * math.pi)
+            h_in = nearest_turn(math.atan2(*(target - before)[::-1]), winding(seg_route, float(x0[2])))
             h_out = h_in + math.remainder(math.atan2(*(after - target)[::-1]) - h_in, 2 * math.pi)
             heading = 0.5 * (h_in + h_out)
         # A segment leaving a parked interval starts with the 1-s ramp, where

@@ -12,10 +12,11 @@ import pytest
 
 from problems.monitoring.check import UgvTrajectory, penetration_depth
 from problems.monitoring.generate import random_scenario
+from problems.monitoring.route import arc_lengths
 from problems.monitoring.scenario import load_scenario
 from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.ugv import window_layout
-from problems.monitoring.ugv_guess import drive_guess
+from problems.monitoring.ugv_guess import SHORT_PIECE, drive_guess, nearest_turn, segment_route, winding
 
 
 def _scenario(which):
@@ -65,3 +66,26 @@ def test_the_guess_drives(which, law) -> None:
         for k in range(k1, k2 + 1):
             for q in c.targets:
                 assert law.in_R_K(q, scenario.uav.gamma_max, g.X[k, :2])
+
+
+def test_a_segment_route_has_no_piece_of_rounding() -> None:
+    """A UGV parked 2 cm past a rendezvous vertex (the speed profile's
+    rounding) starts its next segment there: the segment's route leaves the
+    vertex out, so its direction does not point backwards for 2 cm and its
+    unwound heading does not turn by pi on nothing (broad seed 1055: the
+    guess then asked its last interval for a whole extra turn, missed the
+    final state by 599 m, and PTR stopped at 500 iterations)."""
+    # broad seed 1055's last leg: the vertex, where the UGV parked (heading
+    # 0.282, the bisector of the directions in and out), 1.8 cm past it
+    route = np.array([[16063.318, 5214.242], [17189.456, 7489.895], [21022.9, 5149.3]])
+    cum = arc_lengths(route)
+    past = np.array([17189.474, 7489.891])
+    parked = 0.282
+    seg = segment_route(route, cum, past, cum[1] - 0.02, cum[-1])
+    assert np.min(np.linalg.norm(np.diff(seg, axis=0), axis=1)) > SHORT_PIECE
+    np.testing.assert_allclose(seg[-1], route[-1])
+    out = math.atan2(*(route[2] - past)[::-1])
+    assert winding(seg, parked) == pytest.approx(out)  # the right turn, not the left turn plus one
+    # the final heading's branch: the one nearest to where the segment's route leads
+    assert nearest_turn(1.7664, winding(seg, parked)) == pytest.approx(1.7664)
+    assert nearest_turn(1.7664 + 6 * math.pi, -0.5) == pytest.approx(1.7664)
