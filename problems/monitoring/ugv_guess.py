@@ -39,9 +39,18 @@ import ptr
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.route import arc_lengths, concatenate, point_at, shortest_path
 from problems.monitoring.scenario import Scenario
+from problems.monitoring.ugv_approach import STEER_SHARE, final_approach
 from problems.monitoring.ugv_flow import simulate
 from problems.monitoring.ugv_speed import Limits, SpeedPlan, SpeedPlanError, phase_count, speed_plan
-from problems.monitoring.ugv_steer import Ellipse, Segment, chord_clearance, heading_fit, path_fit, polish_end
+from problems.monitoring.ugv_steer import (
+    OBSTACLE_CLEARANCE,
+    Ellipse,
+    Segment,
+    chord_clearance,
+    heading_fit,
+    path_fit,
+    polish_end,
+)
 
 #: The least clearance [m] of the route around the obstacles.
 ROUTE_CLEARANCE = 100.0
@@ -50,8 +59,11 @@ ROUTE_CLEARANCE = 100.0
 #: windows' motion stays (room for the steering's deviation from the route).
 WINDOW_LEVEL = 0.8
 
-#: Metres of room per radian of turn at the start and the end, in minimum turning radii.
+#: Metres of room per radian of turn at the start, in minimum turning radii.
 TURN_ROOM = 2.5
+
+#: Margin on the last interval's room for the final turn (:class:`ugv_speed.Limits`).
+TURN_MARGIN = 1.1
 
 #: Route pieces shorter than this [m] have no direction (the UGV's turning
 #: radius is tens of metres; a piece of centimetres is rounding).
@@ -117,12 +129,14 @@ def corners(path: np.ndarray) -> np.ndarray:
 
 def limits(scenario: Scenario, route: np.ndarray, final_heading: float) -> Limits:
     """The speed profile's bounds, with room at the start and the end to turn
-    from the start heading to the route's and from the route's to the final one."""
+    from the start heading to the route's and from the route's to the final
+    one (the last at the steering the final approach uses, ``STEER_SHARE``)."""
     r_min = scenario.ugv_wheelbase / math.tan(scenario.ugv_steer_max)
     turn0 = abs(math.remainder(_direction(route, False) - scenario.ugv_start[2], 2 * math.pi))
     turn_f = abs(math.remainder(final_heading - _direction(route, True), 2 * math.pi))
     return Limits(scenario.ugv_v_max, scenario.ugv_a_max, float(scenario.ugv_start[3]),
-                  float(scenario.ugv_final[3]), scenario.T_min, TURN_ROOM * r_min * turn0, TURN_ROOM * r_min * turn_f)
+                  float(scenario.ugv_final[3]), scenario.T_min, TURN_ROOM * r_min * turn0, turn_f,
+                  TURN_MARGIN * scenario.ugv_wheelbase / (STEER_SHARE * scenario.ugv_steer_max))
 
 
 def final_heading(scenario: Scenario, route: np.ndarray) -> float:
@@ -261,6 +275,8 @@ def drive_guess(scenario: Scenario, law: RecoveryLaw, windows, rendezvous: np.nd
             if clearance is not None and np.allclose(wanted, clearance):
                 break
             clearance = wanted
+        legs, plan = _with_final_approach(scenario, legs, plan, lim, ranges, windows, clearance)
+        route = concatenate(legs)
     except SpeedPlanError as err:
         g = polyline_guess(scenario, windows, rendezvous)
         return DrivenGuess(g, float(g.X[-1, 2]), GuessReport(driven=False, reason=str(err)),
@@ -321,6 +337,50 @@ def drive_guess(scenario: Scenario, law: RecoveryLaw, windows, rendezvous: np.nd
         obstacle_clearance=_clearance(X, U, s, L, obstacles),
     )
     return DrivenGuess(ptr.Guess(X=X, U=U, s=s, p=np.zeros(0)), final_heading_, report, route)
+
+
+def _with_final_approach(
+    scenario: Scenario, legs: list[np.ndarray], plan: SpeedPlan, lim: Limits, ranges: np.ndarray, windows,
+    clearance: np.ndarray | None,
+) -> tuple[list[np.ndarray], SpeedPlan]:
+    """The legs with the last one ending in the turn its last interval can
+    drive (:func:`ugv_approach.final_approach`), and the speed profile on
+    them; the leg's length changes the profile's cruise, not its last
+    interval, except on a leg too short to cruise: a few rounds."""
+    N = scenario.N
+    start = legs[-1][0]
+    grow = ROUTE_CLEARANCE if clearance is None else float(clearance[-1])
+    obstacles = [Ellipse.of(ob) for ob in scenario.obstacles]
+
+    def path_to(p: np.ndarray) -> np.ndarray:
+        return shortest_path(scenario.obstacles, start, p, grow)
+
+    def blocked(arc: np.ndarray) -> bool:
+        return any(float(np.min(chord_clearance(e, arc[:-1], arc[1:]))) < OBSTACLE_CLEARANCE for e in obstacles)
+
+    for _ in range(APPROACH_ROUNDS):
+        if N < 1 or plan.parked[-1] or plan.s[-1] <= 0:
+            break
+        last = (float(plan.v[-2]), float(plan.a[-2]), float(plan.a[-1]), float(plan.s[-1]))
+        leg = final_approach(path_to, scenario.ugv_final[:2], float(scenario.ugv_final[2]), last,
+                             scenario.ugv_wheelbase, scenario.ugv_steer_max, blocked)
+        if leg is None:
+            break
+        new_legs = [*legs[:-1], leg]
+        lengths = np.array([arc_lengths(p)[-1] for p in new_legs])
+        try:
+            new_plan = speed_plan(N, windows, lengths, lim, ranges, [corners(p) for p in new_legs])
+        except SpeedPlanError:
+            break
+        settled = abs(new_plan.s[-1] - plan.s[-1]) <= 1e-9 * plan.s[-1] and abs(new_plan.v[-2] - plan.v[-2]) <= 1e-9
+        legs, plan = new_legs, new_plan
+        if settled:
+            break
+    return legs, plan
+
+
+#: Rounds of the final approach against the speed profile's last interval.
+APPROACH_ROUNDS = 3
 
 
 #: The route's clearance per metre of the longest cruise interval of its leg

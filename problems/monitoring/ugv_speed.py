@@ -78,10 +78,12 @@ class SpeedPlan:
 
 @dataclass(frozen=True)
 class Limits:
-    """The UGV's bounds and boundary speeds, the window length, and the
-    least lengths [m] of the first and last intervals (room for the turns to
-    the start and final headings: the first interval accelerates more gently,
-    or holds the start speed, to be that long; the last likewise)."""
+    """The UGV's bounds and boundary speeds, the window length, the least
+    length [m] of the first interval (room for the turn from the start
+    heading: it accelerates more gently, or holds the start speed, to be
+    that long), and the turn [rad] the last interval makes into the final
+    heading with its steering linear from 0 to at most ``L / turn_radius``
+    (it brakes over longer to have the room)."""
 
     v_max: float
     a_max: float
@@ -90,6 +92,7 @@ class Limits:
     T_min: float
     turn_start: float = 0.0
     turn_final: float = 0.0
+    turn_radius: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -150,9 +153,14 @@ def _plan_leg(
             dv = lim.v_final - v_c
             s = 2 * abs(dv) / a
             ln = s * v_c + s * s * math.copysign(a, dv) / 6 if s > 0 else 0.0
-            if ln < lim.turn_final:
-                s = lim.turn_final / (v_c + dv / 3)
-                ln = lim.turn_final
+            # The final turn: with the steering linear from 0 to delta_N on this
+            # interval (ugv_approach), the heading turns by at least
+            # delta_N / L * int v t / s dt = delta_N / L * s (v_c / 2 + dv / 4).
+            reach = s * (v_c / 2 + dv / 4)
+            need = lim.turn_final * lim.turn_radius
+            if reach < need:
+                s = need / (v_c / 2 + dv / 4)
+                ln = s * (v_c + dv / 3)
             if s > 0:
                 after.append((s, 2 * dv / s))
             behind += ln

@@ -237,7 +237,7 @@ def path_fit(
     if z0.size == 0:
         return full(z0)
     res = least_squares(fun, z0, jac=jac, bounds=(-0.98 * delta_max, 0.98 * delta_max), x_scale="jac",
-                        method="trf", max_nfev=200, xtol=1e-12, ftol=1e-12, gtol=1e-12)
+                        method="dogbox", max_nfev=200, xtol=1e-12, ftol=1e-12, gtol=1e-12)
     return full(res.x)
 
 
@@ -300,7 +300,7 @@ def polish_end(
     hi = np.concatenate([np.full(free.size, bound), [np.inf]])
     res = least_squares(lambda zz: fit(zz[None])[0], np.clip(z, lo, hi), bounds=(lo, hi),
                         jac=lambda zz: ((fit(np.vstack([zz, zz + np.diag(h)]))[1:] - fit(zz[None])) / h[:, None]).T,
-                        x_scale="jac", method="trf", max_nfev=100)
+                        x_scale="jac", method="dogbox", max_nfev=100)
     z = res.x
     F = ends(z[None])[0]
     # ... then Newton's method for the last digits.

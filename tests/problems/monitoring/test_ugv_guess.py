@@ -28,6 +28,8 @@ def _scenario(which):
 
 @pytest.mark.parametrize("which", [
     "reference", (1, "reference"), (2, "reference"), (1003, "reference"), (1, "broad"),
+    # a final heading 1.3-2.7 rad from the last leg's direction (1021: braking to a stop)
+    (1021, "broad"), (1055, "broad"), (1056, "broad"),
     pytest.param((1003, "broad"), marks=pytest.mark.xfail(strict=True, reason=(
         "known: on this broad draw the driven guess has an interval of 0.88 s, under the 1 s floor of "
         "s_k (PTR starts from it all the same: a guess off the convex constraints takes its first step "
@@ -46,10 +48,10 @@ def test_the_guess_drives(which, law) -> None:
         np.testing.assert_allclose(traj.end_of_interval(k), g.X[k + 1], atol=1e-6)
     np.testing.assert_allclose(g.X[0], scenario.ugv_start, atol=1e-9)
     final = np.array([*scenario.ugv_final[:2], driven.final_heading, scenario.ugv_final[3]])
-    # the final state is met to the error the report declares (to rounding on the reference)
+    # the final state is met to rounding (the route ends with the final turn: ugv_approach),
+    # and the report says how well
     assert np.max(np.abs(g.X[-1] - final)) <= driven.report.final_error + 1e-9
-    if which == "reference":
-        assert driven.report.final_error < 1e-6
+    assert driven.report.final_error < 1e-6
     assert abs(math.remainder(driven.final_heading - scenario.ugv_final[2], 2 * math.pi)) < 1e-9  # whole turns
     # inputs within (19); speed within [0, v_max] along every interval
     assert np.all(np.abs(g.U[:, 0]) <= scenario.ugv_a_max * (1 + 1e-9))
