@@ -169,16 +169,19 @@ def nearest_turn(angle: float, ref: float) -> float:
     return ref + math.remainder(angle - ref, 2 * math.pi)
 
 
-def segment_route(route: np.ndarray, cum: np.ndarray, start: np.ndarray, d_start: float, d_end: float) -> np.ndarray:
+def segment_route(
+    route: np.ndarray, cum: np.ndarray, start: np.ndarray, d_start: float, d_end: float, near: float = SHORT_PIECE
+) -> np.ndarray:
     """The route of a segment: from the UGV's position ``start`` through the
     route's vertices between arc lengths ``d_start`` and ``d_end`` to the
-    route's point at ``d_end``. Vertices within ``SHORT_PIECE`` of either
-    end are left out: a UGV parked a few centimetres past a rendezvous
-    vertex would otherwise start its route with a piece pointing backwards,
-    and the unwrapped direction would turn by pi on nothing (broad seed 1055)."""
+    route's point at ``d_end``. Vertices within ``near`` of the start (and
+    ``SHORT_PIECE`` of the end) are left out: a UGV parked a few centimetres
+    past a rendezvous vertex (broad seed 1055), or metres beside it (1037),
+    would otherwise start its route with a piece pointing anywhere, even
+    backwards, and the unwrapped direction would turn by pi on nothing."""
     end = point_at(route, cum, d_end)
     inner = point_at(route, cum, cum[(cum > d_start) & (cum < d_end)])
-    keep = (np.linalg.norm(inner - start, axis=1) > SHORT_PIECE) & (np.linalg.norm(inner - end, axis=1) > SHORT_PIECE)
+    keep = (np.linalg.norm(inner - start, axis=1) > near) & (np.linalg.norm(inner - end, axis=1) > SHORT_PIECE)
     return np.vstack([start, inner[keep], end])
 
 
@@ -297,7 +300,8 @@ def drive_guess(scenario: Scenario, law: RecoveryLaw, windows, rendezvous: np.nd
         x0 = X[ks].copy()
         x0[3] = plan.v[ks]
         exact = ke == N
-        seg_route = segment_route(route, cum, x0[:2], plan.d[ks], plan.d[ke])
+        # a stop's vertex within a turning radius: where the UGV stands (see segment_route)
+        seg_route = segment_route(route, cum, x0[:2], plan.d[ks], plan.d[ke], max(SHORT_PIECE, L / math.tan(delta_max)))
         if exact:
             # The final heading up to whole turns (the problem's row is modulo 2 pi,
             # ugv.final_heading_constraint): the branch this segment's own route
@@ -314,8 +318,11 @@ def drive_guess(scenario: Scenario, law: RecoveryLaw, windows, rendezvous: np.nd
             heading = 0.5 * (h_in + h_out)
         # A segment leaving a parked interval starts with the 1-s ramp, where
         # steering does nothing: it is zero there (the cost counts it).
+        inner = [k for w in windows for k in w if ks < k < ke]  # window nodes driven through
         seg = Segment(ks, ke, seg_route, np.asarray(target, float), float(heading), exact,
-                      None if ks == 0 else 0.0 if plan.parked[ks - 1] else float(delta[ks]))
+                      None if ks == 0 else 0.0 if plan.parked[ks - 1] else float(delta[ks]),
+                      0.0 if ke < N and not plan.parked[ke] else None,
+                      tuple(k - ks for k in inner), point_at(route, cum, plan.d[inner]).reshape(-1, 2))
         acc, dur = accel[ks : ke + 1], s[ks:ke]
         d_init = heading_fit(seg, x0, acc, dur, L, delta_max)
         d_seg = path_fit(seg, x0, acc, dur, L, delta_max, d_init, obstacles)

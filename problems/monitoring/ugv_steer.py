@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
@@ -86,6 +86,15 @@ class Segment:
         heading: the heading wanted at the end (final: exact; stop: soft).
         exact: the end must be met to rounding (the final state).
         delta_first: the steering at ``ks`` when an earlier segment fixed it.
+        delta_last: the steering at ``ke`` when the next segment starts there
+            in motion (a stop at a node, not a parked interval): 0, which
+            turns nothing at the stop itself, instead of whatever the end
+            heading asked of it, which the next interval (minutes long, in
+            motion) would wind round and round with.
+        anchors: ``[m, 2]`` where the segment's inner nodes ``anchor_nodes``
+            (counted from ``ks``) should be: window nodes the UGV drives
+            through (the speed profile's fallback does not park), at their
+            places on the route.
     """
 
     ks: int
@@ -95,6 +104,9 @@ class Segment:
     heading: float
     exact: bool
     delta_first: float | None
+    delta_last: float | None = None
+    anchor_nodes: tuple[int, ...] = ()
+    anchors: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def _unwrap_to(angle: float, ref: float) -> float:
@@ -167,6 +179,8 @@ def heading_fit(
     lo, hi = np.full(n + 1, -0.95 * delta_max), np.full(n + 1, 0.95 * delta_max)
     if seg.delta_first is not None:
         lo[0], hi[0] = seg.delta_first - 1e-12, seg.delta_first + 1e-12
+    if seg.delta_last is not None:
+        lo[-1], hi[-1] = seg.delta_last - 1e-12, seg.delta_last + 1e-12
     return lsq_linear(A, b, bounds=(lo, hi), method="bvls").x
 
 
@@ -196,6 +210,8 @@ def _residuals(
         for ell in obstacles:
             gap = chord_clearance(ell, start, stop) - dev
             parts.append(np.maximum(OBSTACLE_CLEARANCE - gap, 0.0) / OBSTACLE_SIGMA)
+    if seg.anchor_nodes:
+        parts.append(((traj.X[:, list(seg.anchor_nodes), :2] - seg.anchors) / END_SIGMA).reshape(B, -1))
     end = traj.X[:, -1]
     parts.append((end[:, :2] - seg.target) / (FINAL_SIGMA if seg.exact else END_SIGMA))
     parts.append((end[:, 2:3] - seg.heading) / (FINAL_HEADING_SIGMA if seg.exact else STOP_HEADING_SIGMA))
@@ -211,12 +227,16 @@ def path_fit(
     free = np.ones(delta_init.size, bool)
     if seg.delta_first is not None:
         free[0] = False
+    if seg.delta_last is not None:
+        free[-1] = False
 
     def full(z: np.ndarray) -> np.ndarray:
         out = np.broadcast_to(delta_init, (*z.shape[:-1], delta_init.size)).copy()
         out[..., free] = z
         if seg.delta_first is not None:
             out[..., 0] = seg.delta_first
+        if seg.delta_last is not None:
+            out[..., -1] = seg.delta_last
         return out
 
     def run(zb: np.ndarray) -> np.ndarray:

@@ -30,6 +30,8 @@ def _scenario(which):
     "reference", (1, "reference"), (2, "reference"), (1003, "reference"), (1, "broad"),
     # a final heading 1.3-2.7 rad from the last leg's direction (1021: braking to a stop)
     (1021, "broad"), (1055, "broad"), (1056, "broad"),
+    # window nodes driven through (too few intervals to park: ugv_speed's fallback), a stop beside a vertex
+    (1049, "broad"), (1037, "broad"),
     pytest.param((1003, "broad"), marks=pytest.mark.xfail(strict=True, reason=(
         "known: on this broad draw the driven guess has an interval of 0.88 s, under the 1 s floor of "
         "s_k (PTR starts from it all the same: a guess off the convex constraints takes its first step "
