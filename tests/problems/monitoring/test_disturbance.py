@@ -10,7 +10,9 @@ reproduce; bad parameters exit 2 with one message naming the option or key."""
 
 from __future__ import annotations
 
+import ast
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -49,12 +51,29 @@ def _golden_text(report) -> str:
 # --------------------------------------------------------------------------------------------------- default
 
 
+def _assert_matches_golden(text: str) -> None:
+    """The printed report character by character; the outcomes' numbers (all digits in GOLDEN) to
+    rounding: the last digits of an integrated energy move with NumPy's and SciPy's versions, and a
+    residual of 1e-28 J is zero either way."""
+    def split(lines: list[str]) -> tuple[list[str], np.ndarray]:
+        outcome = [bool(re.match(r"\(\d+, \d+, ", ln)) for ln in lines]  # repr of an outcome's tuple
+        return ([ln for ln, o in zip(lines, outcome, strict=True) if not o],
+                np.array([ast.literal_eval(ln) for ln, o in zip(lines, outcome, strict=True) if o]))
+
+    report, want = split(GOLDEN.read_text().splitlines())
+    printed, got = split(text.splitlines())
+    assert printed == report
+    assert got.shape == want.shape and want.shape[0] > 0
+    np.testing.assert_array_equal(got[:, :2], want[:, :2])  # run, target
+    np.testing.assert_allclose(got[:, 2:], want[:, 2:], rtol=1e-12, atol=1e-18)
+
+
 def test_no_disturbance_is_the_simulation_before_disturbances(scenario: Scenario, plan: dict) -> None:
-    """The text and every number (repr, all digits) of the code before this change, recorded in GOLDEN."""
+    """The text and every number of the code before this change, recorded in GOLDEN."""
     report = simulate_plan(scenario, plan, runs=4, seed=2)
     assert report.disturbance is None and report.ugv == []
-    assert _golden_text(report) == GOLDEN.read_text()
-    assert _golden_text(simulate_plan(scenario, plan, runs=4, seed=2, disturbance=None)) == GOLDEN.read_text()
+    _assert_matches_golden(_golden_text(report))
+    _assert_matches_golden(_golden_text(simulate_plan(scenario, plan, runs=4, seed=2, disturbance=None)))
 
 
 def test_command_line_without_or_with_zero_disturbance_prints_the_same(tmp_path, plan: dict, capsys) -> None:
