@@ -14,7 +14,8 @@ subproblem's model of it at its solution is
 (linearized costs, the curvature term of :mod:`ptr.curvature`, the virtual
 control and buffers), and ``m(z_ref) = phi(z_ref)``. The penalty ``mu`` is
 set from the subproblem's multipliers, ``mu = MU_FACTOR * max |y|`` (the
-exact-penalty threshold with a margin, as in Sl1QP), not from the subproblem's
+exact-penalty threshold with a margin, as in Sl1QP; with a second-order
+correction, the larger of its two solves'), not from the subproblem's
 own large elastic weights: a step that leaves a small second-order defect is
 then charged at the price the Lagrangian puts on it, and is not refused for
 it.

@@ -356,6 +356,12 @@ class Solver:
             if sol2.status.usable:
                 with timer("discretize"):
                     trial2 = self._evaluate_trial(sol2, constants)
+                # Both steps are judged with a penalty at least the larger solve's multipliers
+                # (the exact-penalty threshold of the step that may be taken).
+                mu = max(mu, penalty_weight(sub.duals()))
+                phi_ref = merit(state.cost, state.infeas, mu)
+                predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
+                rho = _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
                 rho2 = _ratio(phi_ref, merit(trial2.cost, trial2.infeas, mu), predicted, trial2.problem)
                 if rho2 > rho:
                     trial, rho, corrected = trial2, rho2, True

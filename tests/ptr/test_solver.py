@@ -359,3 +359,21 @@ def test_a_refused_step_reuses_the_references_hessian() -> None:
     np.testing.assert_array_equal(again.X, reused.X)
     np.testing.assert_array_equal(again.U, reused.U)
     np.testing.assert_array_equal(again.s, reused.s)
+
+
+def test_a_corrected_step_is_judged_with_a_penalty_above_its_own_multipliers() -> None:
+    """The second-order correction is a second convex solve with its own multipliers; the merit
+    that judges the step it gives must be an exact penalty for it (``mu >= MU_FACTOR * max |y|``,
+    :mod:`ptr.merit`). A corrected step that leans on its virtual control has multipliers at the
+    subproblem's elastic weight ``w_vc`` (normalized), so its ``mu`` is at least twice that.
+    The zoo's double integrator from (0.5, 2) takes such a step at its first iteration, judged
+    with the first solve's ``mu`` = 1.29 before this was fixed."""
+    from problems.integrator_chain import make
+    from ptr.merit import MU_FACTOR
+
+    settings = ptr.Settings(verbose=False, max_iterations=5)
+    result = ptr.Solver(make(start=(0.5, 2.0)), settings).solve()
+    leaning = [r for r in result.history if r.corrected and r.vc > settings.tol_virtual]
+    assert leaning, "the case no longer takes a corrected step that uses its virtual control"
+    for r in leaning:
+        assert r.mu >= MU_FACTOR * settings.w_vc * result.cost_scale * (1 - 1e-6), r
