@@ -30,7 +30,9 @@ FEASIBILITY = 1e-6  # relative to each bound's size
 KNOWN_FAILURES: dict[str, str] = {
     "double_integrator_+0.5_+2": (
         "the first step collapses t_f to its lower bound with the virtual control absorbing the defect; "
-        "STALLED there (an infeasible stationary point of the l1 merit); converges with curvature=False"),
+        "STALLED there (an infeasible stationary point of the l1 merit: u = -1 on every interval, t_f 0.99, "
+        "and PTR re-started from it stalls again with the curvature on or off); converges with "
+        "curvature=False from the guess, and with TrustRegion(final_time=3)"),
     "parallel_parking": (
         "the guess is at rest (v = 0), where the linearization cannot move the car sideways; "
         "STALLED with the lateral defect in the virtual control"),
