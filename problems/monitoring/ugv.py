@@ -20,9 +20,8 @@ plan file) holds only ``(a, delta)``.
 
 ``T_w`` (:func:`window_duration`) is ``T_min``, or, when that is shorter,
 the recovery flight's ``T_rec`` (17) plus a bound on a launch flight from
-the window to its target within the launch's energy budget: a window
-shorter than that leaves no launch (29) that reaches its target before the
-recovery (27) leaves it.
+the window to its target: a window shorter than that leaves no launch (29)
+that reaches its target before the recovery (27) leaves it.
 
 The rendezvous constraints are convex in (p_k, gamma) and are passed to the
 subproblem as such at the window nodes (vectorized over all window nodes and
@@ -77,7 +76,6 @@ from problems.monitoring.keep_out import keep_out_constraint, turn_bound_constra
 from problems.monitoring.reachable import RecoveryLaw
 from problems.monitoring.rendezvous_path import WINDOW_CHORDS, rendezvous_path_constraints
 from problems.monitoring.scenario import Scenario
-from problems.monitoring.uav import UavParameters
 from problems.monitoring.ugv_guess import DrivenGuess, GuessReport, auto_windows, drive_guess, polyline_guess
 
 #: PTR settings for the UGV plan: 40 RK4 substeps per (minutes-long) interval
@@ -113,44 +111,19 @@ def window_layout(scenario: Scenario, law: RecoveryLaw) -> WindowLayout:
     return WindowLayout(auto_windows(scenario, rv), rv)
 
 
-def launch_reach(scenario: Scenario, law: RecoveryLaw) -> float:
-    """The largest distance [m] from a target to a point of its rendezvous set
-    R_K(p_m, gamma_max) (16) (both slices' least semi-axis)."""
-    uav = scenario.uav
-    return min(1.0 / math.sqrt(float(np.linalg.eigvalsh(law.P_c[:2, :2])[0])),
-               math.sqrt(uav.gamma_max / float(np.linalg.eigvalsh(law.P_e[:2, :2])[0])))
-
-
-def launch_budget(uav: UavParameters) -> float:
-    """The least energy [J] a launch (29) may spend: ``E_max - gamma_max - monitor_reserve``
-    (the launch keeps the target's return budget ``gamma <= gamma_max`` and the monitoring reserve)."""
-    return uav.energy_max - uav.gamma_max - uav.monitor_reserve
-
-
 def launch_flight_bound(scenario: Scenario, law: RecoveryLaw) -> float:
     """An upper bound [s] on the launch flight (29) from any UGV position in a
-    rendezvous set R_K(p_m, gamma_max) (16) to a hover at p_m, within the
-    launch's energy (5) budget where that is possible.
-
-    The flight first brakes the UGV's velocity (at most ``ugv.v_max``) to
-    rest at ``a_max``, then flies rest to rest over the set's largest distance
-    from p_m plus the braking distance ``D``: at top speed (bang-coast-bang,
-    or bang-bang when ``v_max`` is not reached), or, when that costs more than
-    :func:`launch_budget` less the braking's energy ``B``, at the cruise
-    speed ``V = B / (c2 D + 2 c1 a_max)``, reached and shed at ``a_max``: its
-    energy ``c2 V D - c2 V^3 / (3 a_max) + 2 c1 a_max V`` is at most ``B``,
-    in the time ``D / V + V / a_max``. A budget that the braking alone uses
-    up leaves the top-speed bound (no flight fits it)."""
+    rendezvous set R_K(p_m, gamma_max) (16) to a hover at p_m: a flight that
+    first brakes the UGV's velocity (at most ``ugv.v_max``) to rest, then
+    flies rest to rest under the UAV's bounds (4) over the set's largest
+    distance from p_m plus the braking distance (bang-coast-bang, or
+    bang-bang when ``v_max`` is not reached)."""
     uav = scenario.uav
+    reach = [1.0 / math.sqrt(float(np.linalg.eigvalsh(law.P_c[:2, :2])[0])),
+             math.sqrt(uav.gamma_max / float(np.linalg.eigvalsh(law.P_e[:2, :2])[0]))]
     v_g, a, v = scenario.ugv_v_max, uav.a_max, uav.v_max
-    distance = launch_reach(scenario, law) + v_g**2 / (2.0 * a)
+    distance = min(reach) + v_g**2 / (2.0 * a)
     rest_to_rest = distance / v + v / a if distance >= v**2 / a else 2.0 * math.sqrt(distance / a)
-    brake_energy = (uav.c2 * v_g**2 + uav.c1 * a**2) * v_g / a  # its speed at most v_g, for v_g / a
-    budget = launch_budget(uav) - brake_energy
-    if budget > 0.0:
-        cruise = budget / (uav.c2 * distance + 2.0 * uav.c1 * a)
-        if cruise < min(v, math.sqrt(a * distance)):  # slower than the top-speed flight: it bounds
-            rest_to_rest = max(rest_to_rest, distance / cruise + cruise / a)
     return v_g / a + rest_to_rest
 
 
@@ -161,15 +134,14 @@ def window_duration(scenario: Scenario, law: RecoveryLaw) -> float:
 
     The recovery (27) leaves its target at ``t_e = t_2 - T_rec``, and the
     launch (29) must reach the target before then. A UAV launched when the
-    UGV enters the window (``t_1``, the UGV inside R_K) then has the time
-    to arrive by ``t_e`` on a flight within the launch's least energy budget
-    (:func:`launch_flight_bound`). A shorter ``T_min`` let the plan reach a
-    cluster so early that no launch could: a generated scenario whose
-    ``T_min`` is shorter than ``T_rec`` had every launch of its first
-    cluster infeasible; with the bound at top speed alone (43 s for the
-    case-study UAV, whose top-speed flight from the edge of R_K costs 24.6
-    kJ against a 9 kJ budget), broad seed 1146's first launch had neither
-    the time nor the energy (benchmarks/README.md, section 27)."""
+    UGV enters the window (``t_1``, the UGV inside R_K, at most
+    ``launch_flight_bound`` from the target at the UAV's top speed) then has
+    the time to arrive by ``t_e``. A shorter ``T_min`` let the plan reach
+    a cluster so early that no launch could (a generated scenario whose
+    ``T_min`` is shorter than ``T_rec``: the first cluster's launches
+    infeasible). This is about time only: it does not make the launch's
+    energy suffice (a flight at top speed costs more than the budget on
+    some scenarios; then the launch must leave earlier, from further away)."""
     return max(scenario.T_min, law.T_rec + launch_flight_bound(scenario, law))
 
 

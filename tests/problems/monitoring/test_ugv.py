@@ -17,7 +17,6 @@ from problems.monitoring.uav import CASE_STUDY
 from problems.monitoring.ugv import (
     UGV_SETTINGS,
     final_heading_constraint,
-    launch_budget,
     launch_flight_bound,
     obstacle_margin,
     rendezvous_points,
@@ -213,64 +212,6 @@ def test_launch_flight_bound_reaches_the_target_from_anywhere_in_R_K(scenario, l
         assert t < 1e4
     assert t <= launch_flight_bound(scenario, law) + 0.05
     assert abs(x) < 1.0
-
-
-def _farthest_in_R_K(law, uav) -> float:
-    angles = np.linspace(0.0, 2.0 * np.pi, 3601)
-    far = 0.0
-    for phi in angles:  # the largest distance along each direction that both slices (16) admit
-        d = np.array([np.cos(phi), np.sin(phi)])
-        far = max(far, min(1.0 / np.sqrt(d @ law.P_c[:2, :2] @ d), np.sqrt(uav.gamma_max / (d @ law.P_e[:2, :2] @ d))))
-    return far
-
-
-def test_launch_flight_bound_leaves_a_flight_within_the_launch_budget(scenario, law) -> None:
-    """The case-study UAV cannot fly from the edge of R_K to its target at top speed within
-    E_max - gamma_max - monitor_reserve (the energy (5) of that flight is about 24.6 kJ against
-    9 kJ): the bound is then the time of a slower flight. Integrated step by step from the farthest
-    position with the UGV's top speed pointing away: brake, accelerate to a cruise speed, cruise,
-    brake at a_max to stop at the target; the cruise speed is the largest that keeps the
-    integrated energy within the budget (bisection). It arrives within the bound, at rest, inside (4)."""
-    uav = scenario.uav
-    budget = launch_budget(uav)
-    assert budget == uav.energy_max - uav.gamma_max - uav.monitor_reserve
-    far, dt = _farthest_in_R_K(law, uav), 1e-3
-
-    def fly(cruise: float) -> tuple[float, float, float]:
-        x, v, t, e = far, scenario.ugv_v_max, 0.0, 0.0
-        while v > 0.0:  # brake the UGV's velocity
-            e += (uav.c2 * v**2 + uav.c1 * uav.a_max**2) * dt
-            v, x, t = v - uav.a_max * dt, x + v * dt, t + dt
-        u, braking = 0.0, False
-        while not (braking and u <= 0.0):
-            braking = braking or u**2 / (2.0 * uav.a_max) >= x
-            a = -uav.a_max if braking else (uav.a_max if u < cruise else 0.0)
-            e += (uav.c2 * u**2 + uav.c1 * a**2) * dt
-            u = min(u + a * dt, cruise)
-            x, t = x - max(u, 0.0) * dt, t + dt
-            assert t < 1e4
-        return t, e, x
-
-    t_top, e_top, _ = fly(uav.v_max)
-    assert e_top > budget  # the top-speed flight does not fit: the case this bound is for
-    lo, hi = 0.1, uav.v_max
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if fly(mid)[1] <= budget else (lo, mid)
-    t, e, x = fly(lo)
-    assert e <= budget and abs(x) < 1.0
-    assert t_top < t <= launch_flight_bound(scenario, law) + 0.05
-    assert launch_flight_bound(scenario, law) <= t + 0.05 * t  # and not much longer than needed
-
-
-def test_with_energy_to_spare_the_launch_bound_is_the_top_speed_flight(scenario, law) -> None:
-    """A battery large enough for the top-speed flight leaves the bound of the top-speed flight."""
-    rich = dataclasses.replace(scenario, uav=dataclasses.replace(scenario.uav, energy_max=1e7))
-    uav, v_g = rich.uav, rich.ugv_v_max
-    distance = _farthest_in_R_K(law, uav) + v_g**2 / (2 * uav.a_max)
-    top = v_g / uav.a_max + distance / uav.v_max + uav.v_max / uav.a_max
-    assert launch_flight_bound(rich, law) == pytest.approx(top, rel=1e-3)
-    assert launch_flight_bound(rich, law) < launch_flight_bound(scenario, law)
 
 
 def test_windows_last_long_enough_for_a_launch_and_the_recovery(scenario, law) -> None:
