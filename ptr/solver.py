@@ -340,14 +340,18 @@ class Solver:
             return self._refuse(state, sol.status, sol.message, rule, timer,
                                 stop=Status.SUBPROBLEM_INFEASIBLE if sol.status is SubproblemStatus.INFEASIBLE
                                 else None)
-        duals = sub.duals()
         multipliers = sub.multipliers() if self._hessian is not None else None
-        mu = penalty_weight(duals)
+        mu = penalty_weight(sub.duals())
         with timer("discretize"):
             trial = self._evaluate_trial(sol, constants)
-        phi_ref = merit(state.cost, state.infeas, mu)
-        predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
-        rho = _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
+
+        def judged(mu: float) -> tuple[float, float, float]:
+            """``(phi_ref, predicted, rho)`` of the first solve's step with the penalty ``mu``."""
+            phi_ref = merit(state.cost, state.infeas, mu)
+            predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
+            return phi_ref, predicted, _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
+
+        phi_ref, predicted, rho = judged(mu)
         corrected = False
         if state.trusted and rule.wants_correction(rho) and not trial.problem:
             with timer("solve"):
@@ -359,9 +363,7 @@ class Solver:
                 # Both steps are judged with a penalty at least the larger solve's multipliers
                 # (the exact-penalty threshold of the step that may be taken).
                 mu = max(mu, penalty_weight(sub.duals()))
-                phi_ref = merit(state.cost, state.infeas, mu)
-                predicted = phi_ref - (sol.cost + sol.curvature + mu * (sol.vc_l1 + sol.vb_l1))
-                rho = _ratio(phi_ref, merit(trial.cost, trial.infeas, mu), predicted, trial.problem)
+                phi_ref, predicted, rho = judged(mu)
                 rho2 = _ratio(phi_ref, merit(trial2.cost, trial2.infeas, mu), predicted, trial2.problem)
                 if rho2 > rho:
                     trial, rho, corrected = trial2, rho2, True
